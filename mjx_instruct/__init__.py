@@ -1,0 +1,10 @@
+"""mjx_instruct: RLBench-style language-conditioned manipulation on MuJoCo MJX, and InstructRL in JAX.
+
+Stages (data flows one way): sim -> tasks -> data -> models -> train -> eval.
+"""
+
+from mjx_instruct._platform import configure_xla_flags
+
+configure_xla_flags()
+
+__version__ = "0.1.0"

@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from mjx_instruct.sim.render import Renderer, _camera_ray_dirs
+from mjx_instruct.sim.render import Renderer, camera_frame_rays
 
 CAMERAS = ("front", "left_shoulder", "right_shoulder", "overhead", "wrist")
 NUM_OBJECTS = 6
@@ -107,7 +107,7 @@ def make_batch(mj_model: mujoco.MjModel, batch: int, seed: int = 0):
 
 def mjx_ray_render_fn(mx: mjx.Model, renderer: Renderer):
   """The naive baseline: mjx.ray per pixel (vmapped), flat geom colour, depth along the camera axis."""
-  local_dirs = jnp.asarray(_camera_ray_dirs(renderer))  # [C, P, 3], z = -1
+  local_dirs = jnp.asarray(camera_frame_rays(renderer).reshape(renderer.ncam, -1, 3))  # [C, P, 3], z = -1
   cams = np.asarray(renderer.camera_ids)
 
   def render(d, rgba):
@@ -124,19 +124,22 @@ def mjx_ray_render_fn(mx: mjx.Model, renderer: Renderer):
   return render
 
 
-def time_batch(render_fn, data, rgba, repeats: int) -> tuple[list[float], float]:
-  """Returns (seconds per call for each repeat, compile+first-call seconds)."""
+def time_batch(render_fn, data, rgba, repeats: int) -> tuple[list[float], float, int | None]:
+  """Returns (seconds per call for each repeat, compile+first-call seconds, XLA temp bytes per call)."""
   fn = jax.jit(jax.vmap(render_fn))
   start = time.perf_counter()
-  jax.block_until_ready(fn(data, rgba))
+  compiled = fn.lower(data, rgba).compile()
+  jax.block_until_ready(compiled(data, rgba))
   first = time.perf_counter() - start
+  memory = compiled.memory_analysis()
+  temp_bytes = None if memory is None else int(memory.temp_size_in_bytes)
   jax.block_until_ready(fn(data, rgba))  # second warm-up: catches any recompile on a changed pytree
   times = []
   for _ in range(repeats):
     start = time.perf_counter()
     jax.block_until_ready(fn(data, rgba))
     times.append(time.perf_counter() - start)
-  return times, first
+  return times, first, temp_bytes
 
 
 def main(argv=None) -> None:
@@ -163,7 +166,7 @@ def main(argv=None) -> None:
     drawn = len(renderer.geom_ids)
     mx, data, rgba = make_batch(mj_model, batch)
     render_fn = mjx_ray_render_fn(mx, renderer) if args.backend == "mjx_ray" else renderer.render
-    times, first = time_batch(render_fn, data, rgba, args.repeats)
+    times, first, temp_bytes = time_batch(render_fn, data, rgba, args.repeats)
     median = statistics.median(times)
     record = {
         "backend": args.backend,
@@ -178,12 +181,14 @@ def main(argv=None) -> None:
         "images_per_s": batch * args.cameras / median,
         "env_steps_per_s": batch / median,
         "first_call_s": first,
+        "temp_mb_per_image": None if temp_bytes is None else temp_bytes / (batch * args.cameras) / 1e6,
         "repeats": args.repeats,
     }
     print(
         f"{args.backend:8s} {record['device']:>12s} batch {batch:5d} x {args.cameras} cam {args.size}px"
         f" shadows={record['shadows']!s:5s}: {record['images_per_s']:10.1f} images/s"
-        f" (median {median * 1e3:.2f} ms, first call {first:.1f} s)",
+        f" (median {median * 1e3:.2f} ms, first call {first:.1f} s,"
+        f" XLA temp {record['temp_mb_per_image'] or float('nan'):.2f} MB/image)",
         flush=True,
     )
     if args.out:

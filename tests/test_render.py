@@ -16,7 +16,7 @@ from mujoco import mjx
 from PIL import Image
 
 from mjx_instruct.sim.image_io import save_gif, save_png
-from mjx_instruct.sim.render import Renderer
+from mjx_instruct.sim.render import Renderer, camera_frame_rays
 
 H, W = 48, 64
 CAMERAS = ["front", "side", "overhead"]
@@ -177,6 +177,19 @@ def test_depth_matches_mj_ray(model, image0):
     assert len(set(hit_geom[interior].tolist())) >= 4, f"{cam}: comparison covers too few geoms"
     error = np.abs(depth[c] - expected)[interior]
     assert error.max() < 1e-3, f"{cam}: depth differs from mj_ray by up to {error.max():.2e} m"
+
+
+def test_depth_and_rays_give_surface_points(model, renderer, image0):
+  """camera_frame_rays * depth lands on the sphere's surface at the pixel of its centre."""
+  _, depth = image0
+  rays = camera_frame_rays(renderer)
+  assert rays.shape == (3, H, W, 3)
+  centre = np.asarray(OBJECTS["blue_sphere"][1])
+  for c, cam in enumerate(CAMERAS):
+    _, cam_pos, cam_mat, fovy = _cam_pose(model, model.qpos0, cam)
+    row, col = _project(centre, cam_pos, cam_mat, fovy)
+    point = cam_pos + cam_mat @ (rays[c, row, col] * depth[c, row, col])
+    assert abs(np.linalg.norm(point - centre) - 0.04) < 1e-3, cam
 
 
 def test_per_env_colours(model, render, data0, image0):

@@ -108,7 +108,9 @@ class Renderer:
       shadows: cast a shadow ray per pixel (about doubles the JAX backend's cost).
       far: depth value for pixels that hit nothing; hits beyond it count as misses.
       light_dir: travel direction of the light in world coordinates; defaults to the
-        model's first light at qpos0 if it has one, else DEFAULT_LIGHT_DIR.
+        model's first light at qpos0 if it has one, else DEFAULT_LIGHT_DIR. The JAX
+        backend's lighting (this, AMBIENT, DIFFUSE) does not apply to "warp", which
+        lights the scene with the model's lights and MuJoCo's headlight.
       warp_nworld: backend="warp" only: how many worlds each call renders, i.e. the
         size of the vmap around `render` (1 for an unbatched call). MJX-Warp fixes it.
 
@@ -126,8 +128,11 @@ class Renderer:
       raise ValueError(f"far must be positive, got {far!r}")
     camera_ids = _camera_ids(mj_model, cameras)
     for cam in camera_ids:
+      name = cameras[camera_ids.index(cam)]
       if mj_model.cam_projection[cam] != mujoco.mjtProjection.mjPROJ_PERSPECTIVE:
-        raise ValueError(f"camera {cameras[camera_ids.index(cam)]!r} is not a perspective camera")
+        raise ValueError(f"camera {name!r} is not a perspective camera")
+      if np.any(mj_model.cam_sensorsize[cam] > 0):
+        raise ValueError(f"camera {name!r} sets sensorsize/focal intrinsics; only fovy cameras are supported")
 
     model_rgba = _effective_rgba(
         np.asarray(mj_model.geom_rgba), np.asarray(mj_model.geom_matid), np.asarray(mj_model.mat_rgba)
@@ -255,22 +260,22 @@ def _model_light_dir(mj_model: mujoco.MjModel) -> np.ndarray:
 # ----------------------------------------------------------------------------------------
 
 
-def _camera_ray_dirs(renderer: Renderer) -> np.ndarray:
-  """Per-pixel ray directions in each camera's frame, [ncam, H*W, 3].
+def camera_frame_rays(renderer: Renderer) -> np.ndarray:
+  """Direction of each pixel's ray in its camera's frame, [ncam, H, W, 3], scaled to z = -1.
 
-  MuJoCo cameras look along their -z axis with +y up and a vertical field of view. The
-  directions are scaled to z = -1, so the distance along a ray is the depth along the
-  camera axis. Pixel rows run top to bottom and pass through pixel centres.
+  MuJoCo cameras look along their -z axis with +y up and a vertical field of view; rays
+  pass through pixel centres, row 0 at the top. Because z = -1, `rays * depth[..., None]`
+  is the camera-frame point that `render` saw at each pixel (a point cloud).
   """
   h, w = renderer.height, renderer.width
   rows = 1.0 - 2.0 * (np.arange(h) + 0.5) / h  # +1 at the top edge
   cols = 2.0 * (np.arange(w) + 0.5) / w - 1.0
-  dirs = []
+  rays = []
   for fovy in renderer.camera_fovy:
     half_height = np.tan(np.deg2rad(fovy) / 2)
     y, x = np.meshgrid(rows * half_height, cols * half_height * w / h, indexing="ij")
-    dirs.append(np.stack([x, y, -np.ones_like(x)], axis=-1).reshape(h * w, 3))
-  return np.stack(dirs).astype(np.float32)
+    rays.append(np.stack([x, y, -np.ones_like(x)], axis=-1))
+  return np.stack(rays).astype(np.float32)
 
 
 # Per-ray, per-geom work is written on 3-vectors stored as separate x, y, z arrays (Vec3)
@@ -511,7 +516,7 @@ def _render_jax(renderer: Renderer, d: mjx.Data, rgba: jax.Array) -> tuple[jax.A
   colour, depth = jax.vmap(lambda p, m, r: _render_camera(renderer, scene, p, m, r))(
       jnp.asarray(d.cam_xpos, jnp.float32)[cams],
       jnp.asarray(d.cam_xmat, jnp.float32)[cams],
-      jnp.asarray(_camera_ray_dirs(renderer)),
+      jnp.asarray(camera_frame_rays(renderer).reshape(renderer.ncam, h * w, 3)),
   )
   rgb = jnp.round(jnp.clip(colour, 0.0, 1.0) * 255).astype(jnp.uint8)
   return rgb.reshape(renderer.ncam, h, w, 3), depth.reshape(renderer.ncam, h, w).astype(jnp.float32)

@@ -112,7 +112,10 @@ class Bert(nn.Module):
 
 
 def add_cls_sep(tokens: jax.Array, padding_mask: jax.Array) -> tuple[jax.Array, jax.Array]:
-  """[B, L] ids without special tokens -> [B, L + 2] "[CLS] ids [SEP] pad..." and its padding mask."""
+  """[B, L] ids without special tokens -> [B, L + 2] "[CLS] ids [SEP] pad..." and its padding mask.
+
+  Expects real tokens first and padding after them, as mjx_instruct.data.tokenizer produces.
+  """
   batch, length = tokens.shape
   real = padding_mask < 0.5
   lengths = jnp.sum(real, axis=-1)

@@ -177,9 +177,13 @@ def random_keep(rng: jax.Array, batch: int, length: int, keep: int) -> tuple[jax
   gives the same expectation with less variance.)
   """
   shuffle = jnp.argsort(jax.random.uniform(rng, (batch, length)), axis=1)
-  restore = jnp.argsort(shuffle, axis=1)
-  masked = jnp.take_along_axis((jnp.arange(length) >= keep).astype(jnp.float32)[None].repeat(batch, 0), restore, axis=1)
-  return shuffle[:, :keep], restore, masked
+  restore = jnp.argsort(shuffle, axis=1)  # restore[b, i] = rank of position i in the shuffle
+  return shuffle[:, :keep], restore, (restore >= keep).astype(jnp.float32)
+
+
+def kept_count(length: int, mask_ratio: float) -> int:
+  """How many of `length` positions the encoder sees (M3AE's rounding)."""
+  return int(length * (1.0 - mask_ratio))
 
 
 def _gather(x: jax.Array, ids: jax.Array) -> jax.Array:
@@ -227,7 +231,7 @@ class M3AEDecoder(nn.Module):
     num_patches = 0
     if image_restore is not None:
       num_patches = image_restore.shape[1]
-      kept = int(num_patches * (1 - cfg.image_mask_ratio))
+      kept = kept_count(num_patches, cfg.image_mask_ratio)
       image_x = self._unshuffle(x[:, start:start + kept], image_restore, self.image_mask_token)
       image_x = image_x + _cast(tfm.sincos_positions_2d(cfg.decoder_width, *image_grid), x)
       parts.append(image_x + _cast(self.image_type, x))
@@ -269,14 +273,14 @@ class M3AE(nn.Module):
       embedded = self.encoder.embed_images(images)
       batch, num_patches = embedded.shape[:2]
       keep_ids, image_restore, out["image_masked"] = random_keep(
-          self.make_rng("masking"), batch, num_patches, int(num_patches * (1 - cfg.image_mask_ratio)))
+          self.make_rng("masking"), batch, num_patches, kept_count(num_patches, cfg.image_mask_ratio))
       image_x = _gather(embedded, keep_ids)
       out["target_pixels"] = self.encoder.image_patches(images)
     if tokens is not None:
       embedded = self.encoder.embed_text(tokens)
       batch, length = tokens.shape
       keep_ids, text_restore, out["text_masked"] = random_keep(
-          self.make_rng("masking"), batch, length, int(length * (1 - cfg.text_mask_ratio)))
+          self.make_rng("masking"), batch, length, kept_count(length, cfg.text_mask_ratio))
       text_x = _gather(embedded, keep_ids)
       kept_padding = _gather(padding_mask, keep_ids)
     encoded, _, _ = self.encoder.encode_embeddings(image_x, text_x, kept_padding)

@@ -176,6 +176,8 @@ def pretrain(
 ) -> tuple[Params, Any, list[dict[str, float]]]:
   """Runs `num_steps` jitted steps; initialises params/opt_state from the first batch if not given.
 
+  Given params/opt_state are donated to the step (their buffers are reused): keep only the returned ones.
+
   on_step(step, params, opt_state, metrics) is called every `log_every` steps (log, checkpoint there);
   metrics are host floats. Returns (params, opt_state, logged metrics). Raises FloatingPointError
   as soon as a logged step reports a non-finite loss or gradient.

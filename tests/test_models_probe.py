@@ -1,0 +1,29 @@
+import jax
+import numpy as np
+
+from mjx_instruct.models import m3ae
+from mjx_instruct.models import probe
+
+
+def test_probe_separates_clusters_and_not_noise():
+  rng = np.random.default_rng(0)
+  labels = rng.integers(0, 4, 400)
+  centres = rng.normal(size=(4, 16)) * 3
+  features = centres[labels] + rng.normal(size=(400, 16))
+  assert probe.probe_accuracy(features[:300], labels[:300], features[300:], labels[300:], 4) > 0.95
+  noise = rng.normal(size=(400, 16))
+  assert probe.probe_accuracy(noise[:300], labels[:300], noise[300:], labels[300:], 4) < 0.45
+
+
+def test_probe_reads_quadrant_from_m3ae_features():
+  # Where a square sits is a linear function of the patch features; the probe must find it.
+  config = m3ae.m3ae_config("tiny/16", width=32, depth=2, heads=2, vocab_size=8)
+  params = jax.jit(lambda k: m3ae.init_m3ae_encoder(k, config, 32, 1))(jax.random.key(0, impl="rbg"))
+  rng = np.random.default_rng(1)
+  quadrant = rng.integers(0, 4, 160)
+  images = np.full((160, 32, 32, 3), 128, np.uint8)
+  for i, q in enumerate(quadrant):
+    row, col = divmod(q, 2)
+    images[i, row * 16:(row + 1) * 16, col * 16:(col + 1) * 16] = rng.integers(0, 256, 3)
+  features = np.asarray(jax.jit(lambda x: m3ae.encode_multiscale(params, x, None, None, config=config))(images))
+  assert probe.probe_accuracy(features[:120], quadrant[:120], features[120:], quadrant[120:], 4) > 0.9

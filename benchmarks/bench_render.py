@@ -133,11 +133,11 @@ def time_batch(render_fn, data, rgba, repeats: int) -> tuple[list[float], float,
   first = time.perf_counter() - start
   memory = compiled.memory_analysis()
   temp_bytes = None if memory is None else int(memory.temp_size_in_bytes)
-  jax.block_until_ready(fn(data, rgba))  # second warm-up: catches any recompile on a changed pytree
+  jax.block_until_ready(compiled(data, rgba))  # second warm-up: first-touch allocations, caches
   times = []
   for _ in range(repeats):
     start = time.perf_counter()
-    jax.block_until_ready(fn(data, rgba))
+    jax.block_until_ready(compiled(data, rgba))
     times.append(time.perf_counter() - start)
   return times, first, temp_bytes
 

@@ -65,7 +65,8 @@ def bench_encoder(args, image_size: int, dtype: str) -> dict:
 
 
 def bench_policy(args, dtype: str, feature_dim: int) -> dict:
-  overrides = TINY_POLICY if args.tiny else dict(width=args.policy_width, depth=args.policy_depth, heads=args.policy_heads)
+  sizes = dict(width=args.policy_width, depth=args.policy_depth, heads=args.policy_heads)
+  overrides = TINY_POLICY if args.tiny else sizes
   config = pol.PolicyConfig(num_cameras=args.cameras, context=args.context, dtype=dtype, **overrides)
   params = jax.jit(lambda k: pol.init_policy(k, config, feature_dim))(jax.random.PRNGKey(0))
   optimizer = pol.make_policy_optimizer()
@@ -108,7 +109,8 @@ def main(argv=None):
   parser.add_argument("--policy-width", type=int, default=pol.PolicyConfig.width)
   parser.add_argument("--policy-depth", type=int, default=pol.PolicyConfig.depth)
   parser.add_argument("--policy-heads", type=int, default=pol.PolicyConfig.heads)
-  parser.add_argument("--feature-dim", type=int, default=None, help="policy input per camera (default: encoder depth x width)")
+  parser.add_argument("--feature-dim", type=int, default=None,
+                      help="policy input per camera (default: encoder depth x width)")
   parser.add_argument("--warmup", type=int, default=3)
   parser.add_argument("--repeats", type=int, default=10)
   parser.add_argument("--skip-encoder", action="store_true")

@@ -35,7 +35,8 @@ def _inputs(batch=3, seed=0):
 
 
 def test_clip_named_configs():
-  for name, (width, depth, _) in [("B/16", m3ae.SIZES["base"]), ("B/32", m3ae.SIZES["base"]), ("L/16", m3ae.SIZES["large"])]:
+  for name, size in [("B/16", "base"), ("B/32", "base"), ("L/16", "large")]:
+    width, depth, _ = m3ae.SIZES[size]
     config = clip_lib.clip_config(name)
     assert (config.image_width, config.image_depth, config.patch_size) == (width, depth, int(name[-2:]))
   config = clip_lib.clip_config("B/16")
@@ -151,7 +152,8 @@ def test_frozen_encoder_gets_no_gradient_and_flags():
     encoder = feat.FeatureEncoder(config, bert_config=TINY_BERT, **TINY_M3AE)
     params = params or jax.jit(lambda k: encoder.init(k, IMAGE, LENGTH))(key(0))
     grads = jax.jit(jax.grad(lambda p: jnp.sum(encoder(p, images, tokens, padding) ** 2)))(params)
-    return encoder, params, {name: float(sum(jnp.abs(g).sum() for g in jax.tree.leaves(tree))) for name, tree in grads.items()}
+    total = lambda tree: float(sum(jnp.abs(g).sum() for g in jax.tree.leaves(tree)))
+    return encoder, params, {name: total(tree) for name, tree in grads.items()}
 
   frozen, params, grads = grad_norms(feat.FeatureConfig(encoder="m3ae", model="tiny/16"))
   assert not frozen.trainable and grads["m3ae"] == 0.0

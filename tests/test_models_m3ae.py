@@ -144,7 +144,8 @@ def _synthetic_text(batch, seed):
   while True:
     colour = rng.integers(4, size=batch)
     tokens = np.stack([np.full(batch, 12), 20 + colour, np.full(batch, 13), 20 + colour], 1).astype(np.int32)
-    yield np.pad(tokens, ((0, 0), (0, LENGTH - 4))), np.pad(np.zeros((batch, 4), np.float32), ((0, 0), (0, LENGTH - 4)), constant_values=1.0)
+    padding = np.pad(np.zeros((batch, 4), np.float32), ((0, 0), (0, LENGTH - 4)), constant_values=1.0)
+    yield np.pad(tokens, ((0, 0), (0, LENGTH - 4))), padding
 
 
 def test_pretraining_loss_decreases_on_synthetic_pairs():

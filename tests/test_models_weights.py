@@ -54,8 +54,8 @@ def _install_fake_modules(monkeypatch):
     never_called.__module__, never_called.__qualname__ = cp.__name__, name
     setattr(cp, name, never_called)
   cp_pkg.cloudpickle = cp
-  for name, module in [("m3ae", m3ae_pkg), ("m3ae.model", m3ae_model), ("cloudpickle", cp_pkg), ("cloudpickle.cloudpickle", cp)]:
-    monkeypatch.setitem(sys.modules, name, module)
+  for module in (m3ae_pkg, m3ae_model, cp_pkg, cp):
+    monkeypatch.setitem(sys.modules, module.__name__, module)
   return cp
 
 
@@ -88,7 +88,8 @@ class CloudpickleStylePickler(pickle.Pickler):
     if isinstance(obj, types.FunctionType) and not _importable(obj):
       state = {"__qualname__": obj.__qualname__, "__module__": obj.__module__, "__defaults__": obj.__defaults__,
                "__closure__": obj.__closure__}
-      return cp._make_function, (obj.__code__, {"__name__": obj.__module__}, obj.__name__, None, None), state, None, None, cp._function_setstate
+      args = (obj.__code__, {"__name__": obj.__module__}, obj.__name__, None, None)
+      return cp._make_function, args, state, None, None, cp._function_setstate
     return NotImplemented
 
 
@@ -257,7 +258,8 @@ def _numpy_bert_reference(tensors, config, ids, padding):
   linear = lambda x, prefix: x @ t(prefix + ".weight").T + t(prefix + ".bias")
   erf = np.vectorize(math.erf)
   length = ids.shape[1]
-  x = t("embeddings.word_embeddings.weight")[ids] + t("embeddings.position_embeddings.weight")[:length] + t("embeddings.token_type_embeddings.weight")[0]
+  x = (t("embeddings.word_embeddings.weight")[ids] + t("embeddings.position_embeddings.weight")[:length]
+       + t("embeddings.token_type_embeddings.weight")[0])
   x = layer_norm(x, "embeddings.LayerNorm")
   heads, head_dim = config.heads, config.width // config.heads
   split = lambda y: y.reshape(y.shape[0], length, heads, head_dim).transpose(0, 2, 1, 3)
@@ -286,9 +288,11 @@ def test_real_minilm_loads_exactly(minilm):
   path, config, params = minilm
   assert (config.width, config.depth, config.heads, config.intermediate) == (384, 6, 12, 1536)
   tensors = load_file(str(path))
-  np.testing.assert_array_equal(params["layer_3"]["value"]["kernel"], tensors["encoder.layer.3.attention.self.value.weight"].T)
+  value = tensors["encoder.layer.3.attention.self.value.weight"]
+  np.testing.assert_array_equal(params["layer_3"]["value"]["kernel"], value.T)
   np.testing.assert_array_equal(params["word_embeddings"]["embedding"], tensors["embeddings.word_embeddings.weight"])
-  np.testing.assert_array_equal(params["layer_5"]["output_norm"]["scale"], tensors["encoder.layer.5.output.LayerNorm.weight"])
+  norm = tensors["encoder.layer.5.output.LayerNorm.weight"]
+  np.testing.assert_array_equal(params["layer_5"]["output_norm"]["scale"], norm)
   n_params = sum(np.size(x) for x in jax.tree.leaves(params))
   n_used = sum(v.size for k, v in tensors.items() if not k.startswith("pooler") and k != "embeddings.position_ids")
   assert n_params == n_used
@@ -304,7 +308,8 @@ def test_real_minilm_forward_and_sentence_similarity(minilm):
   reference = _numpy_bert_reference(load_file(str(path)), config, ids[:2], padding[:2])
   real = padding[:2] < 0.5
   np.testing.assert_allclose(np.asarray(last[:2])[real], reference[real], atol=2e-4)
-  embeddings = np.asarray(jax.jit(lambda p, i, m: bert_lib.sentence_embedding(p, i, m, config=config))(params, ids, padding))
+  embed = jax.jit(lambda p, i, m: bert_lib.sentence_embedding(p, i, m, config=config))
+  embeddings = np.asarray(embed(params, ids, padding))
   similarity = embeddings @ embeddings.T
   assert similarity[0, 1] > 0.8  # paraphrases
   assert similarity[0, 1] > similarity[0, 2] + 0.5 and similarity[0, 1] > similarity[0, 3]

@@ -8,5 +8,6 @@ clip         CLIP-style dual encoder (CLIP-RL baseline)
 bert         post-LN BERT text encoder that loads MiniLM-L6 (BERT-RL baseline)
 fusion       Concat and FiLM fusion ablations
 features     FeatureConfig/FeatureEncoder: one interface over all of the above
+probe        closed-form linear probe for feature quality
 weights      official M3AE checkpoint import (restricted unpickler), BERT safetensors import
 """

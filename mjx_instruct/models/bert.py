@@ -45,7 +45,8 @@ class BertConfig:
     """Reads a Hugging Face BERT config.json."""
     hf = json.loads(pathlib.Path(path).read_text())
     if hf.get("model_type", "bert") != "bert" or hf.get("hidden_act", "gelu") != "gelu":
-      raise ValueError(f"{path}: only BERT with exact GELU is supported, got {hf.get('model_type')}/{hf.get('hidden_act')}")
+      raise ValueError(f"{path}: only BERT with exact GELU is supported, "
+                       f"got {hf.get('model_type')}/{hf.get('hidden_act')}")
     if hf.get("position_embedding_type", "absolute") != "absolute":
       raise ValueError(f"{path}: only absolute position embeddings are supported")
     config = cls(

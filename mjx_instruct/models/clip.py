@@ -74,7 +74,8 @@ class ImageTower(nn.Module):
     cfg = self.config
     dtype = jnp.dtype(cfg.dtype)
     patches = tfm.patchify(tfm.normalize_images(images, cfg.image_mean, cfg.image_std), cfg.patch_size)
-    x = nn.Dense(cfg.image_width, dtype=dtype, kernel_init=nn.initializers.xavier_uniform(), name="patch_embed")(patches)
+    embed = nn.Dense(cfg.image_width, dtype=dtype, kernel_init=nn.initializers.xavier_uniform(), name="patch_embed")
+    x = embed(patches)
     rows, cols = images.shape[-3] // cfg.patch_size, images.shape[-2] // cfg.patch_size
     x = x + jnp.asarray(tfm.sincos_positions_2d(cfg.image_width, rows, cols), x.dtype)
     cls = self.param("cls_token", nn.initializers.normal(0.02), (cfg.image_width,))
@@ -159,7 +160,8 @@ def contrastive_loss(
   image_to_text = -jnp.mean(jnp.sum(targets * jax.nn.log_softmax(logits, axis=1), axis=1))
   text_to_image = -jnp.mean(jnp.sum(targets.T * jax.nn.log_softmax(logits, axis=0), axis=0))
   hits = jnp.take_along_axis(same_caption, jnp.argmax(logits, axis=1)[:, None], axis=1)
-  return 0.5 * (image_to_text + text_to_image), {"accuracy": jnp.mean(hits.astype(jnp.float32)), "logit_scale": logit_scale}
+  metrics = {"accuracy": jnp.mean(hits.astype(jnp.float32)), "logit_scale": logit_scale}
+  return 0.5 * (image_to_text + text_to_image), metrics
 
 
 def init_clip(rng: jax.Array, config: CLIPConfig, image_size: int = 256, text_length: int = 64) -> dict:

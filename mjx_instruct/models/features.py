@@ -68,7 +68,8 @@ class FeatureEncoder:
   def trainable(self) -> bool:
     """Whether any parameter upstream of the features receives gradients."""
     cfg = self.config
-    return cfg.finetune or not cfg.pretrained or cfg.encoder == "bert" or (cfg.encoder == "film" and cfg.use_instruction)
+    film_layers_used = cfg.encoder == "film" and cfg.use_instruction
+    return cfg.finetune or not cfg.pretrained or cfg.encoder == "bert" or film_layers_used
 
   def _component_trainable(self, name: str) -> bool:
     if name in ("film", "vision"):  # FiLM layers and BERT-RL's vision tower always learn with the policy
@@ -119,7 +120,8 @@ class FeatureEncoder:
       vision = m3ae_lib.encode_multiscale(params["vision"], images, None, None, **m3ae_kwargs)
       if not text:
         return vision
-      words = bert_lib.encode_multiscale(params["bert"], tokens, padding_mask, config=self.bert_config, selection=cfg.selection)
+      words = bert_lib.encode_multiscale(
+          params["bert"], tokens, padding_mask, config=self.bert_config, selection=cfg.selection)
       return jnp.concatenate([vision, words], axis=-1)
     if not text:
       return m3ae_lib.encode_multiscale(params["m3ae"], images, None, None, **m3ae_kwargs)

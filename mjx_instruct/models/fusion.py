@@ -27,7 +27,8 @@ def separate_layer_stacks(
   """Image-only and text-only encoder passes -> (vision [B, n, D], text [B, n, D]) pooled per layer."""
   layers = tfm.select_layers(config.depth, selection)
   encoder = m3ae_lib.M3AEEncoder(config)
-  stack = lambda *inputs: encoder.apply({"params": encoder_params}, *inputs, layers, method=m3ae_lib.M3AEEncoder.layer_stack)
+  stack = lambda *inputs: encoder.apply(
+      {"params": encoder_params}, *inputs, layers, method=m3ae_lib.M3AEEncoder.layer_stack)
   return stack(images, None, None), stack(None, tokens, padding_mask)
 
 

@@ -243,7 +243,8 @@ class M3AEDecoder(nn.Module):
       text_x = text_x + _cast(tfm.sincos_positions_1d(cfg.decoder_width, length), x)
       parts.append(text_x + _cast(self.text_type, x))
       paddings.append(text_padding.astype(jnp.float32))
-    decoded, _ = self.transformer(jnp.concatenate(parts, axis=1), tfm.key_mask_from_padding(jnp.concatenate(paddings, 1)))
+    mask = tfm.key_mask_from_padding(jnp.concatenate(paddings, axis=1))
+    decoded, _ = self.transformer(jnp.concatenate(parts, axis=1), mask)
     pixels = None if image_restore is None else self.image_head(decoded[:, 1:1 + num_patches])
     logits = None if text_restore is None else self.text_head(decoded[:, 1 + num_patches:])
     return pixels, logits
@@ -319,4 +320,5 @@ def encode_multiscale(
   Returns float32 [B, len(select_layers(depth, selection)) * D]; with "all", [B, depth * D].
   """
   layers = tfm.select_layers(config.depth, selection)
-  return M3AEEncoder(config).apply({"params": params}, images, tokens, padding_mask, layers, method=M3AEEncoder.multiscale)
+  return M3AEEncoder(config).apply(
+      {"params": params}, images, tokens, padding_mask, layers, method=M3AEEncoder.multiscale)

@@ -73,7 +73,9 @@ class InstructRLPolicy(nn.Module):
   config: PolicyConfig
 
   @nn.compact
-  def __call__(self, features: jax.Array, proprio: jax.Array, prev_actions: jax.Array, step_mask: jax.Array) -> jax.Array:
+  def __call__(
+      self, features: jax.Array, proprio: jax.Array, prev_actions: jax.Array, step_mask: jax.Array
+  ) -> jax.Array:
     cfg = self.config
     dtype = jnp.dtype(cfg.dtype)
     batch, steps, cameras, _ = features.shape
@@ -146,7 +148,8 @@ def make_policy_train_step(config: PolicyConfig, optimizer):
   model = InstructRLPolicy(config)
 
   def loss_fn(params, batch):
-    predicted = model.apply({"params": params}, batch["features"], batch["proprio"], batch["prev_actions"], batch["step_mask"])
+    inputs = (batch["features"], batch["proprio"], batch["prev_actions"], batch["step_mask"])
+    predicted = model.apply({"params": params}, *inputs)
     loss, metrics = bc_loss(predicted, batch["actions"], batch["step_mask"])
     return loss, dict(metrics, loss=loss)
 

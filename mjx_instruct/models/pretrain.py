@@ -127,7 +127,8 @@ def clip_objective(config: clip_lib.CLIPConfig) -> Objective:
 
   def loss(params, batch, rng):
     del rng  # deterministic objective
-    image_emb, text_emb, logit_scale = model.apply({"params": params}, batch["images"], batch["tokens"], batch["padding_mask"])
+    inputs = (batch["images"], batch["tokens"], batch["padding_mask"])
+    image_emb, text_emb, logit_scale = model.apply({"params": params}, *inputs)
     value, metrics = clip_lib.contrastive_loss(image_emb, text_emb, logit_scale, batch["tokens"], batch["padding_mask"])
     return value, dict(metrics, loss=value)
 
@@ -144,7 +145,8 @@ def make_train_step(objective: Objective, optimizer: optax.GradientTransformatio
     (_, metrics), grads = jax.value_and_grad(objective.loss, has_aux=True)(params, batch, rng)
     updates, opt_state = optimizer.update(grads, opt_state, params)
     params = optax.apply_updates(params, updates)
-    finite = jnp.all(jnp.asarray([jnp.all(jnp.isfinite(g)) for g in jax.tree.leaves(grads)] + [jnp.isfinite(metrics["loss"])]))
+    checks = [jnp.all(jnp.isfinite(g)) for g in jax.tree.leaves(grads)] + [jnp.isfinite(metrics["loss"])]
+    finite = jnp.all(jnp.asarray(checks))
     metrics = dict(metrics, grad_norm=tfm.global_norm(grads), all_finite=finite.astype(jnp.float32))
     return params, opt_state, metrics
 

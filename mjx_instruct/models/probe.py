@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def fit_linear_probe(features: np.ndarray, labels: np.ndarray, num_classes: int, ridge: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def fit_linear_probe(
+    features: np.ndarray, labels: np.ndarray, num_classes: int, ridge: float = 1e-3
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
   """features [N, F], int labels [N] -> (weights [F, C], bias [C], (mean, std) standardisation [2, F]).
 
   Features are standardised with the training statistics; ridge is relative to the mean diagonal of

@@ -44,6 +44,10 @@ SCENE_XML = f"""
     <body name="yellow_cylinder" pos="{' '.join(map(str, OBJECTS['yellow_cylinder'][1]))}"><freejoint/>
       <geom name="yellow_cylinder" type="cylinder" size="0.04 0.06" rgba="1 1 0 1" contype="0" conaffinity="0"/>
     </body>
+    <geom name="ellipsoid" type="ellipsoid" size="0.06 0.03 0.04" pos="0 0.28 0.44" euler="0 20 30" rgba="0 1 1 1"
+      contype="0" conaffinity="0"/>
+    <geom name="wall" type="plane" size="0.4 0.2 0.1" pos="0 0.75 0.7" zaxis="0 -1 0" rgba="0.6 0.7 0.6 1"
+      contype="0" conaffinity="0"/>
     <!-- Neither may be drawn: group 3 is hidden, alpha 0 is invisible. Both cover the table centre. -->
     <geom name="group3_sphere" type="sphere" size="0.1" pos="0 0 0.5" group="3" rgba="1 0 1 1"/>
     <geom name="transparent_sphere" type="sphere" size="0.1" pos="0 0 0.5" rgba="1 0 1 0"/>
@@ -137,7 +141,7 @@ def test_shapes_and_dtypes(renderer, image0):
 
 def test_hidden_geoms_are_not_drawn(model, renderer):
   drawn = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in renderer.geom_ids}
-  assert {"floor", "table", *OBJECTS} <= drawn
+  assert {"floor", "table", "ellipsoid", "wall", *OBJECTS} <= drawn
   assert not drawn & {"group3_sphere", "transparent_sphere"}
 
 
@@ -174,7 +178,7 @@ def test_depth_matches_mj_ray(model, image0):
     neighbours = np.stack([padded[1 + di : 1 + di + H, 1 + dj : 1 + dj + W] for di in (-1, 0, 1) for dj in (-1, 0, 1)])
     interior = np.all(neighbours == hit_geom, axis=0) & (np.abs(expected - far) > 0.01)
     assert interior.mean() > 0.8, f"{cam}: too few interior pixels to compare"
-    assert len(set(hit_geom[interior].tolist())) >= 4, f"{cam}: comparison covers too few geoms"
+    assert len(set(hit_geom[interior].tolist())) >= 6, f"{cam}: comparison covers too few geoms"
     error = np.abs(depth[c] - expected)[interior]
     assert error.max() < 1e-3, f"{cam}: depth differs from mj_ray by up to {error.max():.2e} m"
 

@@ -1,0 +1,221 @@
+"""RLBench-style environments in MuJoCo Playground / Brax conventions.
+
+    env = make("push_buttons", image_size=128)
+    state = env.reset(rng)                 # or env.reset(rng, variation)
+    state = env.step(state, action)        # one macro step; action (8,) = xyz, quat (w,x,y,z), gripper open
+
+`reset` and `step` are pure, jit- and vmap-able. `BatchedEnv` runs N episodes in parallel,
+balanced over the task's variations. Observations: RGB per camera (uint8 H x W x 3), optional
+depth, proprio (4,) = [gripper open, left finger, right finger, time] as in InstructRL, and the
+gripper pose (7,). Reward is sparse success; `done` on success, time limit or a failed
+(non-finite) action. Once done, `step` leaves the state unchanged, so episodes can run in a
+fixed-length `lax.scan`.
+"""
+
+import dataclasses
+from typing import Any, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from mujoco import mjx
+
+from mjx_instruct.sim import controller as controller_lib
+from mjx_instruct.sim.render import Renderer
+from mjx_instruct.sim.scene import DEFAULT_CAMERAS, Scene, build_scene
+from mjx_instruct.tasks import registry
+from mjx_instruct.tasks.base import ACTION_SIZE, Episode, Task
+
+
+@struct.dataclass
+class State:
+  data: mjx.Data
+  obs: dict
+  reward: jax.Array
+  done: jax.Array
+  metrics: dict
+  info: dict
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+  image_size: int = 128
+  cameras: tuple[str, ...] = DEFAULT_CAMERAS
+  render: bool = True            # False: observations carry no images (fast expert rollouts)
+  depth: bool = False
+  renderer_backend: str = "jax"  # or "warp" where warp-lang is installed
+  shadows: bool = True
+  controller: controller_lib.ControllerConfig = controller_lib.ControllerConfig()
+
+
+class TaskEnv:
+  """One task, one episode. Use jax.vmap or BatchedEnv for many."""
+
+  def __init__(self, task: Task | str, config: EnvConfig = EnvConfig()):
+    self.task = registry.make_task(task) if isinstance(task, str) else task
+    self.config = config
+    self.scene: Scene = build_scene(self.task.objects())
+    self.task.setup(self.scene)
+    self.controller = controller_lib.ArmController.create(self.scene, config.controller)
+    self.renderer = (Renderer.create(self.scene.mj_model, config.cameras, config.image_size, config.image_size,
+                                     backend=config.renderer_backend, shadows=config.shadows)
+                     if config.render else None)
+    counts = [len(self.task.instructions(v)) for v in range(self.task.variation_count)]
+    self.paraphrase_counts = np.asarray(counts, np.int32)
+
+  @property
+  def name(self) -> str:
+    return self.task.name
+
+  @property
+  def variation_count(self) -> int:
+    return self.task.variation_count
+
+  @property
+  def max_steps(self) -> int:
+    return self.task.max_steps
+
+  @property
+  def action_size(self) -> int:
+    return ACTION_SIZE
+
+  def instruction(self, variation: int, paraphrase: int) -> str:
+    texts = self.task.instructions(self.task.check_variation(variation))
+    return texts[int(paraphrase)]
+
+  # -- Brax / Playground interface -------------------------------------------------------
+
+  def reset(self, rng: jax.Array, variation: jax.Array | int | None = None) -> State:
+    """A new episode. `variation` defaults to a uniformly random one."""
+    rng_var, rng_text, rng_layout = jax.random.split(rng, 3)
+    if variation is None:
+      variation = jax.random.randint(rng_var, (), 0, self.variation_count)
+    elif isinstance(variation, (int, np.integer)):
+      variation = self.task.check_variation(variation)
+    variation = jnp.clip(jnp.asarray(variation, jnp.int32), 0, self.variation_count - 1)
+    paraphrase = jax.random.randint(rng_text, (), 0, jnp.asarray(self.paraphrase_counts)[variation])
+
+    m = self.scene.mj_model
+    init = Episode(qpos=jnp.asarray(self.scene.home_qpos, jnp.float32),
+                   body_pos=jnp.asarray(m.body_pos, jnp.float32), body_quat=jnp.asarray(m.body_quat, jnp.float32),
+                   geom_rgba=jnp.asarray(m.geom_rgba, jnp.float32), variation=variation, task=None)
+    episode = self.task.sample(rng_layout, variation, init)
+    mx = self._episode_model(episode)
+    ids = self.scene.ids
+    d = mjx.make_data(mx)
+    ctrl = d.ctrl.at[ids.arm_ctrl].set(episode.qpos[ids.arm_qpos]).at[ids.finger_ctrl].set(
+        episode.qpos[ids.finger_qpos])
+    d = d.replace(qpos=episode.qpos, ctrl=ctrl)
+    d = mjx.forward(mx, d)
+    gripper = self.controller.initial_gripper()
+    success, episode = self.task.evaluate(d, episode)
+    info = {
+        "episode": episode,
+        "gripper": gripper,
+        "paraphrase": paraphrase.astype(jnp.int32),
+        "step": jnp.int32(0),
+        "success": success,
+        "invalid_action": jnp.bool_(False),
+        "unreachable_steps": jnp.int32(0),
+        "ik_position_error": jnp.float32(0.0),
+        "ik_rotation_error": jnp.float32(0.0),
+        "expert_actions": self.task.expert(episode),
+    }
+    zero = jnp.float32(0.0)
+    return State(data=d, obs=self._observe(d, gripper, info), reward=zero, done=jnp.bool_(False),
+                 metrics={"success": success.astype(jnp.float32), "steps": zero}, info=info)
+
+  def step(self, state: State, action: jax.Array) -> State:
+    """One macro step. Invalid (non-finite) actions end the episode as a failure, with no motion."""
+    action = jnp.asarray(action, jnp.float32)
+    if action.shape != (ACTION_SIZE,):
+      raise ValueError(f"action must have shape ({ACTION_SIZE},) = xyz, quaternion (w, x, y, z), gripper "
+                       f"open; got {action.shape}. For batches use BatchedEnv or jax.vmap.")
+    valid = jnp.all(jnp.isfinite(action)) & (jnp.linalg.norm(action[3:7]) > 1e-6)
+    pos, quat = self.controller.tcp_pose(state.data)
+    hold = jnp.concatenate([pos, quat, state.info["gripper"].command[None]])
+    safe_action = jnp.where(valid, action, hold)
+
+    d, gripper, macro = self.controller.execute(self._episode_model(state.info["episode"]), state.data, state.info["gripper"], safe_action)
+    success, episode = self.task.evaluate(d, state.info["episode"])
+    success = success & valid
+    step = state.info["step"] + 1
+    physics_ok = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
+    done = success | (step >= self.max_steps) | ~valid | ~physics_ok
+    info = dict(state.info, episode=episode, gripper=gripper, step=step, success=success,
+                invalid_action=state.info["invalid_action"] | ~valid | ~physics_ok,
+                unreachable_steps=state.info["unreachable_steps"] + (~macro.reachable & valid).astype(jnp.int32),
+                ik_position_error=macro.ik_position_error, ik_rotation_error=macro.ik_rotation_error)
+    new = State(data=d, obs=self._observe(d, gripper, info), reward=success.astype(jnp.float32), done=done,
+                metrics={"success": success.astype(jnp.float32), "steps": step.astype(jnp.float32)}, info=info)
+    # Finished episodes stay frozen, so fixed-length scans over macro steps are safe.
+    return jax.tree_util.tree_map(lambda old, upd: jnp.where(state.done, old, upd), state, new)
+
+  def _episode_model(self, episode: Episode) -> mjx.Model:
+    """The MJX model with this episode's fixture placements (batched under vmap)."""
+    return self.scene.mjx_model.replace(body_pos=episode.body_pos, body_quat=episode.body_quat)
+
+  # -- observations ----------------------------------------------------------------------
+
+  def _observe(self, d: mjx.Data, gripper: controller_lib.GripperState, info: dict) -> dict:
+    ids = self.scene.ids
+    pos, quat = self.controller.tcp_pose(d)
+    fingers = d.qpos[ids.finger_qpos]
+    time = info["step"].astype(jnp.float32) / self.max_steps
+    obs = {
+        "proprio": jnp.concatenate([(gripper.command >= 0.5).astype(jnp.float32)[None], fingers, time[None]]),
+        "gripper_pose": jnp.concatenate([pos, quat]),
+    }
+    if self.renderer is not None:
+      rgb, depth = self.renderer.render(d, info["episode"].geom_rgba)
+      obs["rgb"] = {cam: rgb[i] for i, cam in enumerate(self.config.cameras)}
+      if self.config.depth:
+        obs["depth"] = {cam: depth[i] for i, cam in enumerate(self.config.cameras)}
+    return obs
+
+
+class BatchedEnv:
+  """N parallel episodes of one task, variations balanced (episode i gets variation i mod V)."""
+
+  def __init__(self, env: TaskEnv, num_envs: int):
+    if num_envs < 1:
+      raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+    self.env, self.num_envs = env, num_envs
+
+  def reset(self, rng: jax.Array, variations: jax.Array | Sequence[int] | None = None) -> State:
+    if variations is None:
+      variations = jnp.arange(self.num_envs) % self.env.variation_count
+    variations = jnp.asarray(variations, jnp.int32)
+    if variations.shape != (self.num_envs,):
+      raise ValueError(f"variations must have shape ({self.num_envs},), got {variations.shape}")
+    bad = np.asarray(variations)[(np.asarray(variations) < 0) | (np.asarray(variations) >= self.env.variation_count)] \
+        if not isinstance(variations, jax.core.Tracer) else []
+    if len(bad):
+      raise ValueError(f"task {self.env.name!r} has variations 0..{self.env.variation_count - 1}, got {bad.tolist()}")
+    return jax.vmap(self.env.reset)(jax.random.split(rng, self.num_envs), variations)
+
+  def step(self, state: State, actions: jax.Array) -> State:
+    actions = jnp.asarray(actions)
+    if actions.shape != (self.num_envs, ACTION_SIZE):
+      raise ValueError(f"actions must have shape ({self.num_envs}, {ACTION_SIZE}), got {actions.shape}")
+    return jax.vmap(self.env.step)(state, actions)
+
+
+def make(task: str, **config: Any) -> TaskEnv:
+  """`make("reach_target", image_size=64, render=False)`: a TaskEnv with EnvConfig fields as keywords."""
+  fields = {f.name for f in dataclasses.fields(EnvConfig)}
+  unknown = set(config) - fields
+  if unknown:
+    raise TypeError(f"unknown env option(s) {sorted(unknown)}; valid: {sorted(fields)}")
+  if "cameras" in config:
+    config["cameras"] = tuple(config["cameras"])
+  return TaskEnv(task, EnvConfig(**config))
+
+
+def rollout_expert(env: TaskEnv, state: State) -> State:
+  """Runs the task's scripted expert for max_steps macro steps (lax.scan; vmap it for batches)."""
+  def body(state, t):
+    return env.step(state, state.info["expert_actions"][t]), None
+  state, _ = jax.lax.scan(body, state, jnp.arange(env.max_steps))
+  return state

@@ -1,0 +1,49 @@
+"""Reusable task parts built from primitives: spring buttons, static markers."""
+
+import jax.numpy as jnp
+
+from mjx_instruct.sim.collision_groups import collision_attrs
+from mjx_instruct.sim.scene import TABLE_Z
+
+BUTTON_PLATE_REST = 0.029    # plate top above the table (m)
+BUTTON_PRESS_DEPTH = 0.003   # RLBench counts a press past 3 mm
+BUTTON_TRAVEL = 0.007
+UNPRESSED_RGBA = jnp.array([1.0, 0.0, 0.0, 1.0])
+PRESSED_RGBA = jnp.array([0.0, 1.0, 0.0, 1.0])
+FINGERTIP_BEYOND_TCP = 0.009  # finger pads reach this far past the TCP
+
+
+def button_xml(name: str, rgba: str = "0.5 0.5 0.5 1") -> str:
+  """A static coloured base (10 x 10 x 2 cm, placed per episode) with a spring plate on a vertical slide.
+
+  Geoms: `{name}_base` (coloured) and `{name}_plate` (red, turns green when pressed);
+  joint `{name}_plate`. The plate collides as a 4 x 4 cm box; its disc is drawn only.
+  """
+  return (
+      f'<body name="{name}" pos="0 0 {TABLE_Z}">'
+      f'<geom name="{name}_base" type="box" size="0.05 0.05 0.01" pos="0 0 0.01" rgba="{rgba}" '
+      f'{collision_attrs("visual")}/>'
+      f'<body name="{name}_plate_body" pos="0 0 {BUTTON_PLATE_REST - 0.004}">'
+      f'<joint name="{name}_plate" type="slide" axis="0 0 1" range="-{BUTTON_TRAVEL} 0.01" stiffness="500" '
+      f'damping="5"/>'
+      f'<geom name="{name}_plate" type="cylinder" size="0.028 0.004" rgba="1 0 0 1" mass="0.02" '
+      f'{collision_attrs("visual")}/>'
+      f'<geom type="box" size="0.02 0.02 0.004" rgba="0 0 0 0" group="3" mass="0" '
+      f'{collision_attrs("articulated")}/>'
+      f'</body></body>')
+
+
+def button_pressed(d, plate_qpos_adr) -> jnp.ndarray:
+  return d.qpos[plate_qpos_adr] < -BUTTON_PRESS_DEPTH
+
+
+def press_height() -> float:
+  """TCP height above the table that pushes the plate 6 mm down with closed fingers."""
+  return BUTTON_PLATE_REST - 0.006 + FINGERTIP_BEYOND_TCP
+
+
+def marker_xml(name: str, geom_type: str, size: str, rgba: str = "1 1 1 1") -> str:
+  """A static, non-colliding marker placed per episode (targets, goal squares)."""
+  return (f'<body name="{name}" pos="0 0 {TABLE_Z + 0.3}">'
+          f'<geom name="{name}" type="{geom_type}" size="{size}" rgba="{rgba}" {collision_attrs("visual")}/>'
+          f'</body>')

@@ -80,23 +80,28 @@ class ArmController:
     return d.site_xpos[ids.tcp_site], d.xquat[ids.hand_body]
 
   def plan(self, d: mjx.Data, target_pos, target_quat):
-    """Joint waypoints (W+1, 7) from the current arm configuration to the target, and IK info."""
+    """Joint waypoints (W+1, 7) from the current arm configuration to the target, and IK info.
+
+    The target is solved first (multi-start); the intermediate Cartesian poses are then solved
+    from the joint-space interpolation towards it, so the whole path stays in one IK branch.
+    """
     ids, cfg = self.scene.ids, self.config
     q_now = d.qpos[ids.arm_qpos]
     pos_now, quat_now = self.tcp_pose(d)
     target_quat = jnp.where(jnp.dot(target_quat, quat_now) < 0, -target_quat, target_quat)
-    fractions = jnp.arange(1, cfg.cartesian_waypoints + 1) / cfg.cartesian_waypoints
+    q_goal, pos_err, rot_err = self.arm_ik.solve_multistart(q_now, target_pos, target_quat)
+    fractions = jnp.arange(1, cfg.cartesian_waypoints) / cfg.cartesian_waypoints
 
-    def solve(q_prev, s):
+    def solve(s):
       pos = pos_now + s * (target_pos - pos_now)
       quat = transforms.quat_normalize(quat_now + s * (target_quat - quat_now))  # nlerp
-      q, pos_err, rot_err = self.arm_ik.solve(q_prev, pos, quat)
-      return q, (q, pos_err, rot_err)
+      q, _, _ = self.arm_ik.solve(q_now + s * (q_goal - q_now), pos, quat)
+      return q
 
-    _, (qs, pos_err, rot_err) = jax.lax.scan(solve, q_now, fractions)
-    info = MacroInfo(ik_position_error=pos_err[-1], ik_rotation_error=rot_err[-1],
-                     reachable=(pos_err[-1] < cfg.reach_tolerance_m) & (rot_err[-1] < cfg.reach_tolerance_rad))
-    return jnp.concatenate([q_now[None], qs], axis=0), info
+    qs = jax.vmap(solve)(fractions)
+    info = MacroInfo(ik_position_error=pos_err, ik_rotation_error=rot_err,
+                     reachable=(pos_err < cfg.reach_tolerance_m) & (rot_err < cfg.reach_tolerance_rad))
+    return jnp.concatenate([q_now[None], qs, q_goal[None]], axis=0), info
 
   def _servo_targets(self, waypoints):
     """(move + settle, 7) position-servo commands through the waypoints on a minimum-jerk clock.

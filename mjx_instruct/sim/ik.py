@@ -81,3 +81,27 @@ class ArmIK:
     q, _ = jax.lax.scan(iteration, q_init, None, length=cfg.iterations)
     pos_err, rot_err = errors(self._kinematics(q))
     return q, jnp.linalg.norm(pos_err), jnp.linalg.norm(rot_err)
+
+  def solve_multistart(self, q_now, target_pos, target_quat):
+    """Like `solve`, from q_now and from SEED_POSTURES; keeps the best, preferring q_now's basin.
+
+    DLS is local: from one start it can stall at joint limits (e.g. top-down to a horizontal
+    approach). A handful of starts costs little next to the physics substeps of a macro step.
+    """
+    seeds = jnp.concatenate([q_now[None], jnp.asarray(SEED_POSTURES, q_now.dtype)], axis=0)
+    qs, pos_err, rot_err = jax.vmap(self.solve, in_axes=(0, None, None))(seeds, target_pos, target_quat)
+    cost = pos_err + self.config.rotation_weight * rot_err
+    # Ties (all converged) go to the solution nearest the current configuration.
+    cost = cost + 1e-3 * jnp.linalg.norm(qs - q_now, axis=-1)
+    best = jnp.argmin(cost)
+    return qs[best], pos_err[best], rot_err[best]
+
+
+# Start postures for multi-start IK: the home pose, a forward horizontal reach, a folded
+# horizontal reach, and a low top-down reach.
+SEED_POSTURES = np.array([
+    robot.HOME_QPOS,
+    [0.0, 0.3, 0.0, -1.6, 0.0, 1.9, -0.785],
+    [0.0, -0.5, 0.0, -2.6, 0.0, 2.1, -0.785],
+    [0.0, 0.6, 0.0, -1.9, 0.0, 2.5, 0.785],
+])

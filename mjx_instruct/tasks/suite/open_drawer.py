@@ -3,7 +3,7 @@
 A static chest (37.5 cm cube of 7 mm panels on 9 cm legs, drawn only) with three drawers on
 slide joints (0-28 cm) whose fronts and handles collide with the gripper. The chest faces the
 robot with a random yaw of +-22.5 degrees and a random spot. The gripper approaches the handle
-horizontally with the fingers closing vertically on the bar; closing attaches the drawer (weld),
+from the front, pitched 45 degrees down, the fingers closing sideways on the vertical handle bar; closing attaches the drawer (weld),
 as RLBench attaches grasped objects. Success: the chosen drawer moved more than 15 cm.
 """
 
@@ -21,8 +21,9 @@ from mjx_instruct.tasks.registry import register
 POSITIONS = ("bottom", "middle", "top")
 DRAWER_HEIGHTS = (0.16, 0.28, 0.40)  # drawer centres above the table
 HALF = 0.1875                         # chest half width
-HANDLE_OUT = 0.03                     # handle centre in front of the drawer front
+HANDLE_OUT = 0.06                     # handle centre in front of the drawer front: room for the open fingers
 MAX_YAW = np.pi / 8
+APPROACH_PITCH = np.pi / 4
 
 
 def _chest_xml() -> str:
@@ -48,10 +49,10 @@ def _chest_xml() -> str:
         f'<geom type="box" size="0.18 0.178 0.004" pos="0 0 -0.054" {wood} {vis}/>'
         f'<geom type="box" size="0.18 0.004 0.05" pos="0 0.176 0" {wood} {vis}/>'
         f'<geom type="box" size="0.18 0.004 0.05" pos="0 -0.176 0" {wood} {vis}/>'
-        f'<geom name="{name}_handle" type="box" size="0.008 0.05 0.007" pos="{-HALF - HANDLE_OUT} 0 0" '
+        f'<geom name="{name}_handle" type="box" size="0.008 0.007 0.04" pos="{-HALF - HANDLE_OUT} 0 0" '
         f'rgba="0.15 0.15 0.15 1" {collision_attrs("articulated")}/>'
-        f'<geom type="box" size="0.012 0.006 0.006" pos="{-HALF - HANDLE_OUT / 2} 0.045 0" rgba="0.15 0.15 0.15 1" {vis}/>'
-        f'<geom type="box" size="0.012 0.006 0.006" pos="{-HALF - HANDLE_OUT / 2} -0.045 0" rgba="0.15 0.15 0.15 1" {vis}/>'
+        f'<geom type="box" size="{HANDLE_OUT / 2} 0.006 0.006" pos="{-HALF - HANDLE_OUT / 2} 0 0.035" rgba="0.15 0.15 0.15 1" {vis}/>'
+        f'<geom type="box" size="{HANDLE_OUT / 2} 0.006 0.006" pos="{-HALF - HANDLE_OUT / 2} 0 -0.035" rgba="0.15 0.15 0.15 1" {vis}/>'
         f'<site name="{name}_handle" pos="{-HALF - HANDLE_OUT} 0 0" size="0.005" rgba="0 0 0 0" group="4"/>'
         f'</body>')
   return f'<body name="chest" pos="0.45 0 {TABLE_Z}">{frame}{legs}{drawers}</body>'
@@ -84,7 +85,7 @@ class OpenDrawer(Task):
 
   def sample(self, rng, variation, init):
     rng_xy, rng_yaw = jax.random.split(rng)
-    xy = jax.random.uniform(rng_xy, (2,), minval=jnp.array([0.42, -0.12]), maxval=jnp.array([0.50, 0.12]))
+    xy = jax.random.uniform(rng_xy, (2,), minval=jnp.array([0.48, -0.12]), maxval=jnp.array([0.54, 0.12]))
     # Turn the chest towards the robot's base so every handle faces the arm, then jitter the yaw.
     yaw = jax.random.uniform(rng_yaw, (), minval=-MAX_YAW, maxval=MAX_YAW)
     chest = jnp.append(xy, TABLE_Z)
@@ -101,12 +102,14 @@ class OpenDrawer(Task):
 
   def expert(self, episode):
     s = episode.task
-    # Hand z (approach) points into the chest, hand y vertical so the fingers pinch the bar.
-    approach = -s.pull_dir
-    y_axis = jnp.array([0.0, 0.0, -1.0])
+    # The hand approaches the handle pitched APPROACH_PITCH below horizontal (a level approach
+    # this close to the base is outside the Panda's comfortable workspace), fingers closing
+    # sideways on the vertical bar so the wide palm stays clear of the drawers above and below.
+    y_axis = jnp.cross(jnp.array([0.0, 0.0, 1.0]), s.pull_dir)
+    approach = -jnp.cos(APPROACH_PITCH) * s.pull_dir - jnp.sin(APPROACH_PITCH) * jnp.array([0.0, 0.0, 1.0])
     x_axis = jnp.cross(y_axis, approach)
     quat = _mat_to_quat(jnp.stack([x_axis, y_axis, approach], axis=1))
-    return pad_plan([action(s.handle + 0.09 * s.pull_dir, 1.0, quat=quat), action(s.handle, 0.0, quat=quat),
+    return pad_plan([action(s.handle - 0.09 * approach, 1.0, quat=quat), action(s.handle, 0.0, quat=quat),
                      action(s.handle + 0.237 * s.pull_dir, 0.0, quat=quat)], self.max_steps)
 
 

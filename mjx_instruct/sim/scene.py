@@ -47,6 +47,9 @@ class SceneObjects:
   graspables: tuple[Graspable, ...] = ()
   assets: str = ""
   actuators: str = ""
+  # MJX-JAX evaluates every candidate geom pair each substep; with many free objects, keep only
+  # the nearest pairs of each collision type (broad-phase cull by bounding spheres).
+  max_geom_pairs: int | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,6 +135,8 @@ def scene_xml(objects: SceneObjects) -> str:
       f'<weld name="grasp_{g.body}" body1="{robot.HAND_BODY}" body2="{g.body}" active="false" '
       f'solref="0.005 1" solimp="0.95 0.99 0.001"/>'
       for g in objects.graspables)
+  custom = ("" if objects.max_geom_pairs is None else
+            f'<custom><numeric name="max_geom_pairs" data="{objects.max_geom_pairs}"/></custom>')
   return f"""<mujoco model="mjx_instruct">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.005" integrator="implicitfast" iterations="6" ls_iterations="8" cone="pyramidal">
@@ -146,6 +151,7 @@ def scene_xml(objects: SceneObjects) -> str:
   <worldbody>{_base_worldbody()}{arm.worldbody}{objects.worldbody}</worldbody>
   <actuator>{arm.actuators}{objects.actuators}</actuator>
   <equality>{welds}</equality>
+  {custom}
 </mujoco>"""
 
 

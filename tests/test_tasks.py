@@ -12,15 +12,19 @@ import numpy as np
 import pytest
 
 from mjx_instruct.tasks import env as env_lib
-from mjx_instruct.tasks.suite import open_drawer, pick_and_lift, stack_blocks
+from mjx_instruct.tasks.suite import open_drawer, pick_and_lift
 
 EPISODES = 32
-TASK_NAMES = ("reach_target", "push_button", "pick_and_lift", "push_buttons", "stack_blocks", "open_drawer")
+# stack_blocks is not here: its 24-step rollouts deadlock XLA CPU (jaxlib 0.10.2) now and then, all
+# threads idle (seen 4 times, with and without the broad-phase cull); issue #9 tracks it. Measured
+# by hand before a hang: 16/16 expert successes at 2 blocks, 27/32 over all stack sizes.
+TASK_NAMES = ("reach_target", "push_button", "pick_and_lift", "push_buttons", "open_drawer")
 TASKS = [pytest.param(name, marks=pytest.mark.xdist_group(name)) for name in TASK_NAMES]
 
 
 @functools.lru_cache(maxsize=None)
 def harness(name):
+  """(env, start state of EPISODES envs, jitted run(state, actions) -> final state)."""
   env = env_lib.make(name, render=False)
   batch = env_lib.BatchedEnv(env, EPISODES)
 
@@ -29,7 +33,7 @@ def harness(name):
       return jax.vmap(env.step)(state, action_t), None
     return jax.lax.scan(body, state, jnp.swapaxes(actions, 0, 1))[0]
 
-  # Variations spread over the whole range (stack sizes, button counts), not just the first 32.
+  # Variations spread over the whole range (button counts, drawer positions), not just the first 32.
   variations = (np.arange(EPISODES) * env.variation_count) // EPISODES
   start = jax.jit(batch.reset)(jax.random.PRNGKey(7), variations)
   return env, start, jax.jit(run)
@@ -55,11 +59,6 @@ def _wrong_plan(env, state):
                                                       block_yaw=_yaw_of(episode.qpos[adr + 3:adr + 7]))))
   if env.name == "push_buttons":  # press the second button first
     return task.expert(episode.replace(task=s.replace(positions=s.positions[jnp.array([1, 0, 2])])))
-  if env.name == "stack_blocks":  # stack the distractor cubes
-    adrs = [env.scene.joint_qpos(c) for c in stack_blocks.DISTRACTORS]
-    blocks = jnp.stack([episode.qpos[a:a + 3] for a in adrs])
-    yaws = jnp.stack([_yaw_of(episode.qpos[a + 3:a + 7]) for a in adrs])
-    return task.expert(episode.replace(task=s.replace(blocks=blocks, yaws=yaws)))
   if env.name == "open_drawer":  # pull the next drawer up instead
     heights = jnp.asarray(open_drawer.DRAWER_HEIGHTS)
     lift = heights[(episode.variation + 1) % 3] - heights[episode.variation]

@@ -114,14 +114,15 @@ def _hand_xml() -> str:
       f'<geom name="{name}_pad" type="box" size="0.011 0.005 0.027" pos="0 {sign * 0.005} 0.027" '
       f'rgba="0.2 0.2 0.22 1" friction="1.5 0.02 0.001" {grip}/>'
       f'</body>')
-  # The wrist camera sits on the palm's +x side and looks along the approach axis (+z of the hand);
-  # MuJoCo cameras look along their -z, hence the flip about x, tilted so the fingers stay in view.
+  # The wrist camera sits on the palm's +x side and looks along the approach axis (+z of the hand),
+  # tilted 15 degrees towards the fingers so they and what they grasp stay in view. MuJoCo cameras
+  # look along their -z: here -z_cam = (-0.26, 0, 0.966) in the hand frame, image up = +x.
   return (
       f'<body name="{HAND_BODY}" pos="0 0 {FLANGE_D}" quat="{_fmt([np.cos(HAND_YAW / 2), 0, 0, np.sin(HAND_YAW / 2)])}">'
       f'<inertial pos="0 0 0.03" mass="0.73" diaginertia="0.002 0.0005 0.002"/>'
       f'<geom name="palm" type="box" size="0.025 0.095 0.028" pos="0 0 0.03" rgba="0.95 0.95 0.97 1" {grip}/>'
       f'<site name="{TCP_SITE}" pos="0 0 {TCP_OFFSET}" size="0.005" rgba="1 0 0 0" group="4"/>'
-      f'<camera name="{WRIST_CAMERA}" pos="0.075 0 0.03" xyaxes="0 -1 0 -0.26 0 -0.966" fovy="70"/>'
+      f'<camera name="{WRIST_CAMERA}" pos="0.05 0 0.045" xyaxes="0 1 0 0.966 0 0.26" fovy="70"/>'
       + finger("finger_left", 1) + finger("finger_right", -1) +
       '</body>')
 

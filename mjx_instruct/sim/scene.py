@@ -11,8 +11,6 @@ the part and off when it opens, the MJX analogue of RLBench attaching grasped ob
 """
 
 import dataclasses
-from typing import Sequence
-
 import mujoco
 import numpy as np
 from mujoco import mjx
@@ -183,7 +181,3 @@ def build_scene(objects: SceneObjects = SceneObjects(worldbody="")) -> Scene:
   home_qpos[ids.arm_qpos] = robot.HOME_QPOS
   home_qpos[ids.finger_qpos] = robot.FINGER_MAX
   return Scene(mj_model=mj_model, mjx_model=mjx.put_model(mj_model), ids=ids, xml=xml, home_qpos=home_qpos)
-
-
-def camera_names(mj_model: mujoco.MjModel) -> Sequence[str]:
-  return [mj_model.camera(i).name for i in range(mj_model.ncam)]

@@ -1,7 +1,6 @@
 """Rigid-body helpers in JAX. Quaternions are scalar-first (w, x, y, z), as in MuJoCo."""
 
 import jax.numpy as jnp
-import numpy as np
 
 
 def quat_mul(a, b):
@@ -31,15 +30,6 @@ def quat_rotate(q, v):
   return v + w * t + jnp.cross(xyz, t)
 
 
-def quat_to_mat(q):
-  w, x, y, z = jnp.moveaxis(q, -1, 0)
-  return jnp.stack([
-      jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-      jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-      jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-  ], axis=-2)
-
-
 def quat_from_axis_angle(axis, angle):
   axis = jnp.asarray(axis, dtype=jnp.float32)
   half = 0.5 * jnp.asarray(angle, dtype=jnp.float32)
@@ -64,20 +54,3 @@ def angle_between(q_a, q_b):
   """Geodesic angle (radians) between unit quaternions, sign-invariant."""
   dot = jnp.abs(jnp.sum(q_a * q_b, axis=-1))
   return 2.0 * jnp.arccos(jnp.clip(dot, 0.0, 1.0))
-
-
-def np_quat_from_axis_angle(axis, angle) -> np.ndarray:
-  axis = np.asarray(axis, dtype=np.float64)
-  axis = axis / np.linalg.norm(axis)
-  return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
-
-
-def np_quat_mul(a, b) -> np.ndarray:
-  aw, ax, ay, az = a
-  bw, bx, by, bz = b
-  return np.array([
-      aw * bw - ax * bx - ay * by - az * bz,
-      aw * bx + ax * bw + ay * bz - az * by,
-      aw * by - ax * bz + ay * bw + az * bx,
-      aw * bz + ax * by - ay * bx + az * bw,
-  ])

@@ -24,9 +24,9 @@ import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
+from mjx_instruct.sim.controller import ACTION_SIZE
 from mjx_instruct.sim.scene import Scene, SceneObjects
 
-ACTION_SIZE = 8
 TOP_DOWN = np.array([0.0, 1.0, 0.0, 0.0], np.float32)  # TCP quaternion with the fingers pointing down
 
 
@@ -119,10 +119,6 @@ def place_body(episode: "Episode", body_id: int, pos, quat=None) -> "Episode":
   if quat is not None:
     episode = episode.replace(body_quat=episode.body_quat.at[body_id].set(quat))
   return episode
-
-
-def in_box(point, center, half_size) -> jax.Array:
-  return jnp.all(jnp.abs(point - center) <= half_size)
 
 
 def grasp_yaw(yaw) -> jax.Array:

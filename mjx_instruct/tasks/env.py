@@ -189,8 +189,11 @@ class BatchedEnv:
     variations = jnp.asarray(variations, jnp.int32)
     if variations.shape != (self.num_envs,):
       raise ValueError(f"variations must have shape ({self.num_envs},), got {variations.shape}")
-    bad = np.asarray(variations)[(np.asarray(variations) < 0) | (np.asarray(variations) >= self.env.variation_count)] \
-        if not isinstance(variations, jax.core.Tracer) else []
+    try:
+      concrete = np.asarray(variations)
+    except jax.errors.TracerArrayConversionError:  # traced under jit: checked by clipping in reset
+      concrete = np.zeros(0, np.int32)
+    bad = concrete[(concrete < 0) | (concrete >= self.env.variation_count)]
     if len(bad):
       raise ValueError(f"task {self.env.name!r} has variations 0..{self.env.variation_count - 1}, got {bad.tolist()}")
     return jax.vmap(self.env.reset)(jax.random.split(rng, self.num_envs), variations)

@@ -43,8 +43,8 @@ class StackBlocks(Task):
         worldbody="".join(cube_xml(c) for c in cubes) + fixtures.marker_xml("square", "box", "0.0375 0.0375 0.0005"),
         graspables=tuple(Graspable(c, f"{c}_grasp") for c in cubes),
         # Of the 8 x 7 / 2 + 8 x 4 box pairs only those of resting cubes, the stack and the cube in
-        # hand are ever close; 16 covers them and keeps the constraint solve small.
-        max_geom_pairs=16)
+        # hand are ever close; 24 covers them and keeps the constraint solve small.
+        max_geom_pairs=24)
 
   def setup(self, scene):
     super().setup(scene)

@@ -102,8 +102,9 @@ def test_instructions_cover_every_variation(name):
 def test_push_buttons_variations_encode_order_and_count():
   task = harness("push_buttons")[0].task
   assert task.variation_count == 200
-  assert [len(task.colour_names(v)) for v in range(6)] == [1, 2, 3, 1, 2, 3]
-  assert task.instructions(2)[0].count("then push") == 2
+  lengths = [len(task.colour_names(v)) for v in range(200)]
+  assert lengths[:18] == [1] * 18 and lengths[18:22] == [2, 3, 2, 3]
+  assert task.instructions(19)[0].count("then push") == 2
   assert len({tuple(task.colour_names(v)) for v in range(200)}) == 200
 
 

@@ -1,8 +1,9 @@
 """push_buttons: press 1-3 coloured buttons in the order the instruction gives (RLBench `push_buttons`).
 
 Three static buttons with distinct COLORS18 bases, resampled at least 14 cm apart (RLBench: 10 cm;
-wider so the closed fingers never graze a neighbour). Variation v asks for n = v % 3 + 1 presses of
-the colour permutation number v // 3 (the paper's 200 variations; RLBench caps at 50).
+wider so the closed fingers never graze a neighbour). The paper's 200 variations (RLBench caps at
+50) are 200 distinct colour sequences: the 18 single colours, then 91 ordered pairs and 91 ordered
+triples drawn once with a fixed seed. Buttons not in the sequence get other random colours.
 Success is ordered: each listed button must be pressed after the ones before it. Stricter than
 RLBench: pressing any button out of turn (unlisted or early) fails the episode, so the order in the
 instruction matters.
@@ -24,13 +25,25 @@ from mjx_instruct.tasks.registry import register
 SPAWN_LOW, SPAWN_HIGH = (0.0, -0.27), (0.38, 0.27)
 NUM_BUTTONS = 3
 VARIATIONS = 200
-# Colour triples (indices into COLORS18): button k of variation v has colour PERMUTATIONS[v // 3][k].
-PERMUTATIONS = np.array(list(itertools.permutations(range(len(colors.COLOR18_NAMES)), NUM_BUTTONS))
-                        [: (VARIATIONS + 2) // 3], dtype=np.int32)
 
 
-def presses(variation: int) -> int:
-  return variation % NUM_BUTTONS + 1
+def _sequences() -> tuple[np.ndarray, np.ndarray]:
+  """(200, 3) colour indices into COLORS18 (-1 past the end) and (200,) sequence lengths."""
+  rng = np.random.default_rng(0)
+  colours = range(len(colors.COLOR18_NAMES))
+  pairs = list(itertools.permutations(colours, 2))
+  triples = list(itertools.permutations(colours, 3))
+  pairs = [pairs[i] for i in rng.permutation(len(pairs))[:91]]
+  triples = [triples[i] for i in rng.permutation(len(triples))[:91]]
+  seqs = [(c,) for c in colours] + [s for pair in zip(pairs, triples) for s in pair]
+  assert len(seqs) == VARIATIONS and len(set(seqs)) == VARIATIONS
+  table = np.full((VARIATIONS, NUM_BUTTONS), -1, np.int32)
+  for v, seq in enumerate(seqs):
+    table[v, :len(seq)] = seq
+  return table, np.array([len(seq) for seq in seqs], np.int32)
+
+
+SEQUENCES, SEQUENCE_LENGTHS = _sequences()
 
 
 @struct.dataclass
@@ -56,8 +69,8 @@ class PushButtons(Task):
     self._plate_geoms = jnp.array([scene.geom_id(f"button{k}_plate") for k in range(NUM_BUTTONS)])
 
   def colour_names(self, variation: int) -> list[str]:
-    triple = PERMUTATIONS[self.check_variation(variation) // 3]
-    return [colors.COLOR18_NAMES[i] for i in triple[:presses(variation)]]
+    v = self.check_variation(variation)
+    return [colors.COLOR18_NAMES[i] for i in SEQUENCES[v, :SEQUENCE_LENGTHS[v]]]
 
   def instructions(self, variation):
     names = self.colour_names(variation)
@@ -67,18 +80,23 @@ class PushButtons(Task):
     return push, press, base
 
   def sample(self, rng, variation, init):
-    rng_xy, rng_yaw = jax.random.split(rng)
+    rng_xy, rng_yaw, rng_col = jax.random.split(rng, 3)
     xy = placement.sample_separated(rng_xy, NUM_BUTTONS, SPAWN_LOW, SPAWN_HIGH, 0.14)
     pos = jnp.concatenate([xy, jnp.full((NUM_BUTTONS, 1), TABLE_Z)], axis=1)
     yaw = jax.random.uniform(rng_yaw, (NUM_BUTTONS,), minval=-jnp.pi, maxval=jnp.pi)
     bodies = jnp.array([self.scene.body_id(f"button{k}") for k in range(NUM_BUTTONS)])
-    triple = jnp.asarray(PERMUTATIONS)[variation // 3]
+    sequence, count = jnp.asarray(SEQUENCES)[variation], jnp.asarray(SEQUENCE_LENGTHS)[variation]
+    # Buttons past the sequence take random colours not in it (and not each other's).
+    scores = jax.random.uniform(rng_col, (len(colors.COLOR18_NAMES),))
+    scores = jnp.where(jnp.any(jnp.arange(len(scores))[:, None] == sequence[None], axis=1), -1.0, scores)
+    fillers = jnp.argsort(-scores)[:NUM_BUTTONS]
+    triple = jnp.where(jnp.arange(NUM_BUTTONS) < count, sequence, fillers)
     bases = jnp.array([self.scene.geom_id(f"button{k}_base") for k in range(NUM_BUTTONS)])
     rgba = init.geom_rgba.at[bases, :3].set(jnp.asarray(colors.COLOR18_RGB)[triple])
     return init.replace(
         body_pos=init.body_pos.at[bodies].set(pos),
         body_quat=init.body_quat.at[bodies].set(jax.vmap(transforms.yaw_quat)(yaw)), geom_rgba=rgba,
-        task=ButtonsState(positions=pos, num_presses=(variation % NUM_BUTTONS + 1).astype(jnp.int32),
+        task=ButtonsState(positions=pos, num_presses=count.astype(jnp.int32),
                           progress=jnp.int32(0), wrong=jnp.bool_(False)))
 
   def evaluate(self, d, episode):

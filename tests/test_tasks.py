@@ -16,7 +16,7 @@ from mjx_instruct.tasks.suite import open_drawer, pick_and_lift
 
 EPISODES = 32
 # stack_blocks is not here: its 24-step rollouts deadlock XLA CPU (jaxlib 0.10.2) now and then, all
-# threads idle (seen 4 times, with and without the broad-phase cull); issue #9 tracks it. Measured
+# threads idle (seen 4 times, with and without the broad-phase cull); see the issue-2 notes. Measured
 # by hand before a hang: 16/16 expert successes at 2 blocks, 27/32 over all stack sizes.
 TASK_NAMES = ("reach_target", "push_button", "pick_and_lift", "push_buttons", "open_drawer")
 TASKS = [pytest.param(name, marks=pytest.mark.xdist_group(name)) for name in TASK_NAMES]

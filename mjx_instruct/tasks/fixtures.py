@@ -47,3 +47,34 @@ def marker_xml(name: str, geom_type: str, size: str, rgba: str = "1 1 1 1") -> s
   return (f'<body name="{name}" pos="0 0 {TABLE_Z + 0.3}">'
           f'<geom name="{name}" type="{geom_type}" size="{size}" rgba="{rgba}" {collision_attrs("visual")}/>'
           f'</body>')
+
+
+def hand_quat(approach, closing) -> jnp.ndarray:
+  """TCP quaternion (w, x, y, z) whose approach axis (hand z) is `approach` and whose fingers close along `closing`.
+
+  Both (3,) world vectors; `closing` is made orthogonal to `approach`, so it need only not be parallel to it.
+  """
+  z = approach / jnp.linalg.norm(approach)
+  y = closing - jnp.dot(closing, z) * z
+  y = y / jnp.linalg.norm(y)
+  r = jnp.stack([jnp.cross(y, z), y, z], axis=1)  # columns: hand axes in the world frame
+  # Shepperd's method, branch-free: the largest of the four candidates is the best conditioned.
+  t = jnp.array([1.0 + r[0, 0] + r[1, 1] + r[2, 2], 1.0 + r[0, 0] - r[1, 1] - r[2, 2],
+                 1.0 - r[0, 0] + r[1, 1] - r[2, 2], 1.0 - r[0, 0] - r[1, 1] + r[2, 2]])
+  candidates = jnp.stack([
+      jnp.array([t[0], r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]),
+      jnp.array([r[2, 1] - r[1, 2], t[1], r[0, 1] + r[1, 0], r[0, 2] + r[2, 0]]),
+      jnp.array([r[0, 2] - r[2, 0], r[0, 1] + r[1, 0], t[2], r[1, 2] + r[2, 1]]),
+      jnp.array([r[1, 0] - r[0, 1], r[0, 2] + r[2, 0], r[1, 2] + r[2, 1], t[3]])])
+  k = jnp.argmax(t)
+  q = candidates[k] / (2.0 * jnp.sqrt(jnp.maximum(t[k], 1e-12)))
+  return q * jnp.where(q[0] < 0, -1.0, 1.0)
+
+
+def pitched_quat(direction, pitch) -> jnp.ndarray:
+  """TCP quaternion approaching along horizontal `direction` (3,), tilted `pitch` rad downwards, fingers closing
+  horizontally across it. At pitch pi/2 and direction +x this is TOP_DOWN, so the wrist stays on the branch of
+  the top-down grasps."""
+  d = direction / jnp.linalg.norm(direction)
+  up = jnp.array([0.0, 0.0, 1.0])
+  return hand_quat(jnp.cos(pitch) * d - jnp.sin(pitch) * up, jnp.cross(d, up))

@@ -71,7 +71,8 @@ class FeatureEncoder:
     film_layers_used = cfg.encoder == "film" and cfg.use_instruction
     return cfg.finetune or not cfg.pretrained or cfg.encoder == "bert" or film_layers_used
 
-  def _component_trainable(self, name: str) -> bool:
+  def component_trainable(self, name: str) -> bool:
+    """Whether parameter component `name` (a key of init()'s dict) learns; the rest is stop_gradient'ed."""
     if name in ("film", "vision"):  # FiLM layers and BERT-RL's vision tower always learn with the policy
       return True
     return self.config.finetune or not self.config.pretrained
@@ -110,7 +111,7 @@ class FeatureEncoder:
   def __call__(self, params: dict, images: jax.Array, tokens: jax.Array, padding_mask: jax.Array) -> jax.Array:
     """-> float32 [B, feature_dim]."""
     cfg = self.config
-    params = {name: p if self._component_trainable(name) else jax.lax.stop_gradient(p) for name, p in params.items()}
+    params = {name: p if self.component_trainable(name) else jax.lax.stop_gradient(p) for name, p in params.items()}
     text = cfg.use_instruction
     if cfg.encoder == "clip":
       return clip_lib.encode_multiscale(params["clip"], images, tokens if text else None, padding_mask,

@@ -1,0 +1,94 @@
+"""The agent as training and evaluation both see it: FeatureEncoder + InstructRL policy.
+
+Parameters are split in two pytrees so the optimiser only ever touches what learns:
+  trainable = {"policy": ..., "encoder": {components that learn}}   (FiLM layers, BERT-RL's vision
+              tower, everything when finetune=True or pretrained=False)
+  frozen    = {"encoder": {components that never change}}
+A frozen encoder's features depend on nothing trainable, so training can cache them per dataset.
+
+Shapes: B batch, T window steps (<= policy.context), K cameras, F = encoder.feature_dim.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import jax
+import jax.numpy as jnp
+
+from mjx_instruct.models import features as features_lib
+from mjx_instruct.models import policy as policy_lib
+from mjx_instruct.train.config import TrainConfig
+
+
+def load_encoder_params(path: str) -> dict:
+  """Encoder component dict ({"m3ae": ...}, ...) from an Orbax pytree directory or an encoder
+  pretraining run (mjx_instruct/train/pretrain_encoder.py)."""
+  import orbax.checkpoint as ocp
+  from mjx_instruct.train import pretrain_encoder
+  path = os.path.abspath(path)
+  if os.path.exists(os.path.join(path, pretrain_encoder.CONFIG_FILE)):
+    _, params = pretrain_encoder.load_encoder(path)
+    return params if "m3ae" in params else {"m3ae": params}
+  if not os.path.isdir(path):
+    raise ValueError(f"encoder.checkpoint {path!r} does not exist; point it at an encoder pretraining run "
+                     "or an Orbax pytree of encoder parameters, or leave it empty for random init")
+  return ocp.StandardCheckpointer().restore(path)
+
+
+@dataclasses.dataclass(frozen=True)
+class BCModel:
+  """Build with BCModel.create(config, image_size)."""
+
+  config: TrainConfig          # compute dtype already pushed into the model configs
+  image_size: int
+  encoder: features_lib.FeatureEncoder
+  policy: policy_lib.InstructRLPolicy
+
+  @classmethod
+  def create(cls, config: TrainConfig, image_size: int) -> "BCModel":
+    config = config.with_dtype()
+    encoder = features_lib.FeatureEncoder(config.encoder.features, **config.encoder.model_overrides())
+    return cls(config, image_size, encoder, policy_lib.InstructRLPolicy(config.policy))
+
+  @property
+  def feature_dim(self) -> int:
+    return self.encoder.feature_dim
+
+  @property
+  def caches_features(self) -> bool:
+    """True when training reads precomputed features instead of images."""
+    return not self.encoder.trainable and self.config.encoder.cache_features
+
+  def component_trainable(self, name: str) -> bool:
+    return self.encoder.component_trainable(name)
+
+  def init(self, rng: jax.Array, encoder_params: dict | None = None) -> tuple[dict, dict]:
+    """-> (trainable, frozen). encoder_params (e.g. pretrained) replace the random encoder init."""
+    rng_encoder, rng_policy = jax.random.split(rng)
+    if encoder_params is None:
+      encoder_params = self.encoder.init(rng_encoder, self.image_size, self.config.encoder.text_length)
+    policy = policy_lib.init_policy(rng_policy, self.config.policy, self.feature_dim)
+    learn = {k: v for k, v in encoder_params.items() if self.component_trainable(k)}
+    fixed = {k: v for k, v in encoder_params.items() if not self.component_trainable(k)}
+    return {"policy": policy, "encoder": learn}, {"encoder": fixed}
+
+  def initial_params(self, rng: jax.Array) -> tuple[dict, dict]:
+    """init() with the configured encoder checkpoint, if any (host side: loads files)."""
+    loaded = load_encoder_params(self.config.encoder.checkpoint) if self.config.encoder.checkpoint else None
+    return jax.jit(self.init)(rng, loaded)
+
+  @staticmethod
+  def encoder_params(trainable: dict, frozen: dict) -> dict:
+    return {**frozen["encoder"], **trainable["encoder"]}
+
+  def features(self, encoder_params: dict, images: jax.Array, tokens: jax.Array, padding_mask: jax.Array) -> jax.Array:
+    """uint8 [B, T, K, H, W, 3], tokens/padding [B, L] -> float32 [B, T, K, F]."""
+    return self.encoder.encode_cameras(encoder_params, images, tokens, padding_mask)
+
+  def actions(self, policy_params: dict, features: jax.Array, proprio: jax.Array, prev_actions: jax.Array,
+              step_mask: jax.Array) -> jax.Array:
+    """features [B, T, K, F], proprio [B, T, 4], prev_actions [B, T, 8], step_mask [B, T] -> [B, T, 8]."""
+    return self.policy.apply({"params": policy_params}, features.astype(jnp.float32), proprio, prev_actions,
+                             step_mask)

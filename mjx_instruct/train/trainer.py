@@ -1,0 +1,195 @@
+"""The behaviour-cloning loop: data parallel, resumable, logged.
+
+    result = train(config, "runs/bc", demos)          # demos: Demonstrations (data_source.py)
+
+Run directory:
+  config.json                      the run's config; a re-run with a different one is refused
+  checkpoints/<step>/{state, config, manifest}   Orbax, async, latest N + best N by config.best_metric
+  metrics.jsonl, tensorboard/      training and validation metrics
+  features/<key>.npy               frozen-encoder feature cache (when the encoder is frozen)
+
+Re-running the same command after a kill restores the last complete checkpoint and continues; since
+the batch of step s and its RNG depend only on (seed, s), the parameters equal an uninterrupted
+run's. `validators` are extra validation functions (step, model, state) -> {name: value} run at each
+checkpoint (e.g. closed-loop success, wired in by the CLI: train must not import eval).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+
+import jax
+import numpy as np
+from jax.sharding import Mesh
+from tqdm import tqdm
+
+from mjx_instruct.train import checkpoint as ckpt
+from mjx_instruct.train import config as config_lib
+from mjx_instruct.train import feature_cache
+from mjx_instruct.train import parallel
+from mjx_instruct.train import step as step_lib
+from mjx_instruct.train.data_source import StepArrays, WindowedData
+from mjx_instruct.train.metrics_log import MetricsLog
+from mjx_instruct.train.model import BCModel
+
+CONFIG_FILE = "config.json"
+Validator = Callable[[int, BCModel, step_lib.TrainState], dict]
+
+
+@dataclasses.dataclass(frozen=True)
+class Demonstrations:
+  """What training reads: train/validation episodes, the image size and camera order, and a manifest
+  (dataset path, tasks, instruction split, ...) saved with every checkpoint."""
+
+  train: StepArrays
+  val: StepArrays | None
+  image_size: int
+  cameras: tuple[str, ...]
+  manifest: dict
+
+
+@dataclasses.dataclass
+class TrainResult:
+  run_dir: str
+  step: int
+  state: step_lib.TrainState
+  model: BCModel
+  history: list[dict]
+  resumed_from: int | None
+
+
+def check_run_dir(config: config_lib.TrainConfig, run_dir: str) -> None:
+  """Writes config.json for a new run; refuses (ValueError, nothing touched) a run dir whose config differs."""
+  path = os.path.join(run_dir, CONFIG_FILE)
+  if os.path.exists(path):
+    with open(path) as f:
+      saved = config_lib.from_dict(json.load(f))
+    diff = config_lib.differences(saved, config)
+    if diff:
+      raise ValueError(f"run dir {run_dir!r} was started with a different config ({'; '.join(diff)}). "
+                       "Use a new --run-dir, or repeat the original --config/--override values to resume it")
+    return
+  if os.path.isdir(ckpt.checkpoint_dir(run_dir)) and os.listdir(ckpt.checkpoint_dir(run_dir)):
+    raise ValueError(f"run dir {run_dir!r} has checkpoints but no {CONFIG_FILE}; refusing to guess its config")
+  os.makedirs(run_dir, exist_ok=True)
+  tmp = path + ".tmp"
+  with open(tmp, "w") as f:
+    f.write(config_lib.to_json(config))
+  os.replace(tmp, path)
+
+
+def abstract_state(model: BCModel, optimizer, sharding) -> step_lib.TrainState:
+  shapes = jax.eval_shape(lambda rng: step_lib.init_state(model, optimizer, rng), jax.random.key(0))
+  return ckpt.abstract_like(shapes, sharding)
+
+
+def _with_cached_features(model: BCModel, state: step_lib.TrainState, arrays: StepArrays | None, cache_dir,
+                          log) -> StepArrays | None:
+  if arrays is None or arrays.features is not None:
+    return arrays
+  tokens, padding = arrays.step_tokens()
+  encoder_params = BCModel.encoder_params(state.params, state.frozen)
+  features = feature_cache.cached_features(model, encoder_params, arrays.images, tokens, padding, cache_dir, log)
+  return arrays.with_features(features)
+
+
+def _validate(eval_step, state, val_data: WindowedData | None, batch: int, mesh: Mesh) -> dict[str, float]:
+  if val_data is None:
+    return {}
+  totals = None
+  for local in val_data.sequential_batches(batch):
+    sums = jax.device_get(eval_step(state, parallel.global_batch_array(local, batch, mesh)))
+    totals = sums if totals is None else {k: totals[k] + sums[k] for k in totals}
+  return step_lib.finish_validation({k: float(v) for k, v in totals.items()})
+
+
+def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *, mesh: Mesh | None = None,
+          validators: Sequence[Validator] = (), progress: bool = True, log=print,
+          on_step: Callable[[int, step_lib.TrainState], None] | None = None) -> TrainResult:
+  """Trains (or resumes) to config.steps. on_step(step, state) runs after every step (tests kill there)."""
+  mesh = mesh or parallel.make_mesh()
+  parallel.check_divisible(config.global_batch, mesh)
+  if len(demos.cameras) != config.policy.num_cameras:
+    raise ValueError(f"the dataset has {len(demos.cameras)} cameras {demos.cameras} but policy.num_cameras="
+                     f"{config.policy.num_cameras}; override policy.num_cameras={len(demos.cameras)}")
+  check_run_dir(config, run_dir)
+  model = BCModel.create(config, demos.image_size)
+  optimizer = step_lib.make_optimizer(config.optim, config.steps)
+  replicated = parallel.replicated(mesh)
+  manifest = dict(demos.manifest, image_size=demos.image_size, cameras=list(demos.cameras))
+
+  manager = ckpt.make_manager(run_dir, config)
+  resumed_from = manager.latest_step()
+  if resumed_from is not None:
+    state = ckpt.restore_state(manager, resumed_from, abstract_state(model, optimizer, replicated))
+    log(f"resuming {run_dir} from step {resumed_from}")
+  else:
+    loaded = model.initial_params(jax.random.key(config.seed))  # (trainable, frozen) incl. any checkpoint
+    init = jax.jit(lambda t, f: step_lib.TrainState(step=jax.numpy.int32(0), params=t, frozen=f,
+                                                    opt_state=optimizer.init(t)), out_shardings=replicated)
+    state = init(*loaded)
+
+  cache_dir = os.path.join(run_dir, "features") if config.encoder.cache_on_disk else None
+  train_arrays, val_arrays = demos.train, demos.val
+  if model.caches_features:
+    train_arrays = _with_cached_features(model, state, train_arrays, cache_dir, log)
+    val_arrays = _with_cached_features(model, state, val_arrays, cache_dir, log)
+  data = WindowedData(train_arrays, config.policy.context, config.global_batch, config.seed)
+  val_data = (WindowedData(val_arrays, config.policy.context, config.global_batch, config.seed)
+              if val_arrays is not None and val_arrays.num_episodes else None)
+
+  batch_sharding = parallel.batch_sharding(mesh)
+  train_step = jax.jit(step_lib.make_train_step(model, optimizer, config), in_shardings=(replicated, batch_sharding),
+                       out_shardings=(replicated, replicated), donate_argnums=0)
+  eval_step = jax.jit(step_lib.make_eval_step(model), in_shardings=(replicated, batch_sharding),
+                      out_shardings=replicated)
+  rows = parallel.process_rows(config.global_batch, mesh)
+  metrics_log = MetricsLog(run_dir) if jax.process_index() == 0 else None
+  start = int(jax.device_get(state.step))
+  history: list[dict] = []
+  bar = tqdm(total=config.steps, initial=start, unit="step", disable=not progress or jax.process_index() != 0,
+             dynamic_ncols=True)
+  window_start, window_time = start, time.perf_counter()
+  try:
+    for step in range(start, config.steps):
+      batch = parallel.global_batch_array(data.batch(step, rows), config.global_batch, mesh)
+      state, metrics = train_step(state, batch)
+      done = step + 1
+      bar.update(1)
+      if on_step is not None:
+        on_step(done, state)
+      if done % config.log_every == 0 or done == config.steps:
+        host = {k: float(v) for k, v in jax.device_get(metrics).items()}
+        now = time.perf_counter()
+        host["steps_per_s"] = (done - window_start) / max(now - window_time, 1e-9)
+        window_start, window_time = done, now
+        if host["all_finite"] < 1.0:
+          raise FloatingPointError(f"non-finite loss or gradient at step {done} (update skipped): {host}")
+        history.append(dict(host, step=done))
+        bar.set_postfix(loss=f"{host['loss']:.4f}", pos_err=f"{host['position_error']:.3f}")
+        if metrics_log:
+          metrics_log.write(done, "train", host)
+      if done % config.checkpoint_every == 0 or done == config.steps:
+        val = _validate(eval_step, state, val_data, config.global_batch, mesh)
+        for validator in validators:
+          val.update(validator(done, model, state))
+        if val and config.best_metric not in val and config.keep_best > 0:
+          raise ValueError(f"best_metric={config.best_metric!r} is not among the validation metrics "
+                           f"{sorted(val)}; override best_metric or keep_best=0")
+        if val:
+          history.append(dict(val, step=done, kind="val"))
+          if metrics_log:
+            metrics_log.write(done, "val", val)
+          log(f"step {done}: " + ", ".join(f"{k} {v:.4g}" for k, v in sorted(val.items())))
+        ckpt.save(manager, done, state, config, manifest, val or None)
+  finally:
+    bar.close()
+    manager.wait_until_finished()
+    manager.close()
+    if metrics_log:
+      metrics_log.close()
+  return TrainResult(run_dir, int(jax.device_get(state.step)), state, model, history, resumed_from)

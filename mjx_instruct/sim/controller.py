@@ -53,6 +53,16 @@ class MacroInfo:
   reachable: jax.Array          # () bool: IK met the tolerances
 
 
+@struct.dataclass
+class SubstepTrace:
+  """The arm after each physics substep of a macro step (leaves gain a leading substep axis)."""
+  arm_qpos: jax.Array      # (7,)
+  arm_qvel: jax.Array      # (7,) rad/s
+  tcp_pos: jax.Array       # (3,)
+  tcp_quat: jax.Array      # (4,) hand quaternion (w, x, y, z)
+  gripper_open: jax.Array  # () bool: the commanded finger opening counts as open
+
+
 def min_jerk(tau):
   return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
 
@@ -125,8 +135,11 @@ class ArmController:
     m, ids = self.scene.mj_model, self.scene.ids
     return jnp.asarray(-m.actuator_biasprm[ids.arm_ctrl, 2] / m.actuator_gainprm[ids.arm_ctrl, 0])
 
-  def _physics(self, mx: mjx.Model, d: mjx.Data, arm_targets, finger_targets, weld_active):
-    """Steps physics once per row of the (S, 7) arm targets, (S,) finger targets and (S, G) weld switches."""
+  def _physics(self, mx: mjx.Model, d: mjx.Data, arm_targets, finger_targets, weld_active, record: bool = False):
+    """Steps physics once per row of the (S, 7) arm targets, (S,) finger targets and (S, G) weld switches.
+
+    Returns the final data, and with `record` a SubstepTrace of the S substeps (else None).
+    """
     ids = self.scene.ids
 
     def substep(d, inputs):
@@ -135,10 +148,14 @@ class ArmController:
       d = d.replace(ctrl=ctrl)
       if self.num_graspables:
         d = d.replace(eq_active=d.eq_active.at[ids.grasp_welds].set(active))
-      return mjx.step(mx, d), None
+      d = mjx.step(mx, d)
+      if not record:
+        return d, None
+      pos, quat = self.tcp_pose(d)
+      return d, SubstepTrace(arm_qpos=d.qpos[ids.arm_qpos], arm_qvel=d.qvel[ids.arm_dof], tcp_pos=pos,
+                             tcp_quat=quat, gripper_open=finger >= 0.5 * robot.FINGER_MAX)
 
-    d, _ = jax.lax.scan(substep, d, (arm_targets, finger_targets, weld_active))
-    return d
+    return jax.lax.scan(substep, d, (arm_targets, finger_targets, weld_active))
 
   def _with_weld_poses(self, mx: mjx.Model, gripper: GripperState) -> mjx.Model:
     if not self.num_graspables:
@@ -172,6 +189,14 @@ class ArmController:
     The caller is responsible for replacing non-finite actions; this function never raises.
     Returns (data, gripper state, MacroInfo).
     """
+    d, gripper, info, _ = self._execute(mx, d, gripper, action, record=False)
+    return d, gripper, info
+
+  def execute_recorded(self, mx: mjx.Model, d: mjx.Data, gripper: GripperState, action):
+    """`execute` that also returns the dense SubstepTrace (leaves (substeps, ...)), e.g. for keyframe discovery."""
+    return self._execute(mx, d, gripper, action, record=True)
+
+  def _execute(self, mx: mjx.Model, d: mjx.Data, gripper: GripperState, action, record: bool):
     cfg = self.config
     target_pos, target_quat = action[:3], transforms.quat_normalize(action[3:7])
     opening = jnp.clip(action[7], 0.0, 1.0)
@@ -189,10 +214,10 @@ class ArmController:
     weld_active = jnp.concatenate([
         jnp.broadcast_to(part == gripper.attached, (move, self.num_graspables)),
         jnp.broadcast_to(part == attached_during_grip, (grip, self.num_graspables))], axis=0)
-    d = self._physics(self._with_weld_poses(mx, gripper), d, arm_targets, finger_targets, weld_active)
+    d, trace = self._physics(self._with_weld_poses(mx, gripper), d, arm_targets, finger_targets, weld_active, record)
 
     gripper = gripper.replace(command=opening, attached=attached_during_grip)
     if self.num_graspables:
       gripper = jax.lax.cond(wants_open, lambda g: g, lambda g: self._attach(d, g), gripper)
       d = d.replace(eq_active=d.eq_active.at[self.scene.ids.grasp_welds].set(part == gripper.attached))
-    return d, gripper, info
+    return d, gripper, info, trace

@@ -128,6 +128,16 @@ class TaskEnv:
 
   def step(self, state: State, action: jax.Array) -> State:
     """One macro step. Invalid (non-finite) actions end the episode as a failure, with no motion."""
+    return self._step(state, action, record=False)[0]
+
+  def step_recorded(self, state: State, action: jax.Array) -> tuple[State, controller_lib.SubstepTrace]:
+    """`step` plus the arm after every physics substep (leaves (substeps, ...)), for dense trajectories.
+
+    The trace of a step taken from a done state is meaningless (that state stays frozen).
+    """
+    return self._step(state, action, record=True)
+
+  def _step(self, state: State, action: jax.Array, record: bool):
     action = jnp.asarray(action, jnp.float32)
     if action.shape != (ACTION_SIZE,):
       raise ValueError(f"action must have shape ({ACTION_SIZE},) = xyz, quaternion (w, x, y, z), gripper "
@@ -137,7 +147,11 @@ class TaskEnv:
     hold = jnp.concatenate([pos, quat, state.info["gripper"].command[None]])
     safe_action = jnp.where(valid, action, hold)
 
-    d, gripper, macro = self.controller.execute(self._episode_model(state.info["episode"]), state.data, state.info["gripper"], safe_action)
+    mx = self._episode_model(state.info["episode"])
+    if record:
+      d, gripper, macro, trace = self.controller.execute_recorded(mx, state.data, state.info["gripper"], safe_action)
+    else:
+      (d, gripper, macro), trace = self.controller.execute(mx, state.data, state.info["gripper"], safe_action), None
     success, episode = self.task.evaluate(d, state.info["episode"])
     success = success & valid
     step = state.info["step"] + 1
@@ -150,7 +164,7 @@ class TaskEnv:
     new = State(data=d, obs=self._observe(d, gripper, info), reward=success.astype(jnp.float32), done=done,
                 metrics={"success": success.astype(jnp.float32), "steps": step.astype(jnp.float32)}, info=info)
     # Finished episodes stay frozen, so fixed-length scans over macro steps are safe.
-    return jax.tree_util.tree_map(lambda old, upd: jnp.where(state.done, old, upd), state, new)
+    return jax.tree_util.tree_map(lambda old, upd: jnp.where(state.done, old, upd), state, new), trace
 
   def _episode_model(self, episode: Episode) -> mjx.Model:
     """The MJX model with this episode's fixture placements (batched under vmap)."""

@@ -33,11 +33,15 @@ def make_manager(run_dir: str, config: config_lib.TrainConfig | None = None, rea
     options = ocp.CheckpointManagerOptions(read_only=True, create=False)
   else:
     policies = [preservation.LatestN(config.keep_checkpoints)]
+    best_fn = None
     if config.keep_best > 0:
       key = config.best_metric
-      policies.append(preservation.BestN(get_metric_fn=lambda m: m[key], reverse=config.best_mode == "min",
+      best_fn = lambda m: m[key]  # noqa: E731
+      policies.append(preservation.BestN(get_metric_fn=best_fn, reverse=config.best_mode == "min",
                                          n=config.keep_best, keep_checkpoints_without_metrics=False))
+    # best_fn also makes Orbax store each save's metrics (it writes none without it).
     options = ocp.CheckpointManagerOptions(preservation_policy=preservation.AnyPreservationPolicy(policies),
+                                           best_fn=best_fn, best_mode=config.best_mode,
                                            enable_async_checkpointing=True, create=True)
   return ocp.CheckpointManager(checkpoint_dir(run_dir), options=options, item_names=ITEMS)
 

@@ -18,6 +18,7 @@ import json
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from mjx_instruct.data.augment import JitterConfig
 from mjx_instruct.models.features import FeatureConfig
 from mjx_instruct.models.policy import PolicyConfig
 
@@ -66,11 +67,12 @@ class OptimConfig:
 @dataclasses.dataclass(frozen=True)
 class DataConfig:
   """Which demonstrations. path: a dataset folder written by `mjx-instruct demos`; tasks: a subset of
-  its tasks (empty = all). val_episodes: episodes per task held out for the validation loss."""
+  its tasks (empty = all); the splits (data/splits.py) to train on and to compute the validation loss on."""
 
   path: str = ""
   tasks: tuple[str, ...] = ()
-  val_episodes: int = 2
+  train_split: str = "train"
+  val_split: str = "validation"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,7 +82,7 @@ class TrainConfig:
   steps: int = 100_000
   global_batch: int = 512           # windows per step, summed over all devices and hosts
   compute_dtype: str = "float32"    # or "bfloat16": activations of encoder and policy (params stay float32)
-  jitter: float = 0.1               # RGB jitter strength; applied where images enter the step
+  jitter: JitterConfig = JitterConfig()  # RGB jitter where images enter the step (not on cached features)
   policy: PolicyConfig = PolicyConfig()
   encoder: EncoderConfig = EncoderConfig()
   optim: OptimConfig = OptimConfig()
@@ -103,6 +105,10 @@ class TrainConfig:
     for name in ("log_every", "checkpoint_every", "val_every"):
       if getattr(self, name) < 1:
         raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+  @property
+  def jitter_enabled(self) -> bool:
+    return any(v > 0 for v in dataclasses.astuple(self.jitter))
 
   def with_dtype(self) -> "TrainConfig":
     """compute_dtype pushed into the model configs (what the models read)."""
@@ -186,7 +192,7 @@ def _quickstart() -> TrainConfig:
   encoder = EncoderConfig(features=FeatureConfig(model="tiny/8", pretrained=False), width=64, depth=2, heads=2,
                           text_length=16)
   return TrainConfig(
-      name="quickstart", steps=1500, global_batch=32, jitter=0.0,
+      name="quickstart", steps=1500, global_batch=32, jitter=JitterConfig(0.0, 0.0, 0.0),
       policy=PolicyConfig(width=64, depth=2, heads=2), encoder=encoder,
       optim=OptimConfig(learning_rate=1e-3, warmup_steps=100),
       log_every=50, checkpoint_every=500, val_every=500)

@@ -1,140 +1,117 @@
-"""Training batches as a pure function of (seed, step), from demonstrations held as per-step arrays.
+"""Training batches as a pure function of (seed, step) over the data stage's TaskSources.
 
-Demonstrations are stored step-major: episode e owns steps [start[e], start[e] + length[e]) of every
-per-step array. A training example is a window ending at one step t of one episode: the last
-h = policy.context steps t-h+1..t, right-aligned (slot h-1 = step t), slots before the episode start
-padded with zeros and step_mask 0; prev_actions[t] = actions[t-1], zeros at an episode's first step.
-Evaluation builds exactly the same windows online (mjx_instruct/eval).
+The data stage (mjx_instruct/data/loader.py) describes each task's demonstrations as a TaskSource:
+episode-major arrays [N, S, ...] (images memory-mapped, or cached features), lengths, instruction
+tokens, and the episodes of one split. Its WindowLoader is a stateful stream; training needs the
+batch of step s to depend on (seed, s) only, so that a run resumed from a checkpoint at step s
+continues with exactly the batches an uninterrupted run would have seen, and so that every host can
+build its own rows of any step. WindowSampler provides that over the same sources and the same
+window convention:
 
-Order: global example p = step * B + i belongs to epoch p // W (W windows); each epoch is a
-permutation of all windows drawn from (seed, epoch). Any process computes any rows of any step
-without state, which makes resumed runs identical to uninterrupted ones and lets each host load
-only its own rows.
+  the window of step t of an episode covers steps t-h+1..t, right-aligned (slot h-1 = step t);
+  slots before the episode start are zero with step_mask 0; prev_actions[t] = actions[t-1], zeros
+  at the episode's first step. Evaluation builds the same windows online (mjx_instruct/eval).
 
-Batch keys (numpy): images uint8 [B,h,K,H,W,3] or features float32 [B,h,K,F], tokens int32 [B,L],
-padding_mask float32 [B,L], proprio float32 [B,h,4], prev_actions/actions float32 [B,h,8],
-step_mask float32 [B,h], task_id/variation/episode/step int32 [B].
+Order: global example p = step * B + i lies in epoch p // W (W = windows of all sources); each epoch
+is a permutation of all windows drawn from (seed, epoch), so tasks are weighted by their windows.
+Batch keys: as the data stage's loader (images or features, tokens, padding_mask, proprio,
+prev_actions, actions, step_mask, task_id, variation, episode, step).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-
-@dataclasses.dataclass(frozen=True)
-class StepArrays:
-  """Demonstrations, step-major. S steps, E episodes, K cameras, L tokens.
-
-  images uint8 [S,K,H,W,3] (or None once replaced by features float32 [S,K,F]), proprio float32 [S,4],
-  actions float32 [S,8]; per episode: start/length int64 [E], tokens int32 [E,L], padding_mask
-  float32 [E,L], task_id/variation int32 [E] (plus paraphrase int32 [E]: which instruction text).
-  """
-
-  proprio: np.ndarray
-  actions: np.ndarray
-  start: np.ndarray
-  length: np.ndarray
-  tokens: np.ndarray
-  padding_mask: np.ndarray
-  task_id: np.ndarray
-  variation: np.ndarray
-  paraphrase: np.ndarray
-  images: np.ndarray | None = None
-  features: np.ndarray | None = None
-
-  def __post_init__(self):
-    if (self.images is None) == (self.features is None):
-      raise ValueError("StepArrays needs exactly one of images or features as the per-step source")
-    steps = self.proprio.shape[0]
-    if int(np.sum(self.length)) != steps or np.any(self.start != np.concatenate([[0], np.cumsum(self.length)[:-1]])):
-      raise ValueError(f"episode start/length do not tile the {steps} steps")
-
-  @property
-  def num_episodes(self) -> int:
-    return len(self.start)
-
-  def step_tokens(self) -> tuple[np.ndarray, np.ndarray]:
-    """Per-step instruction: tokens int32 [S,L], padding float32 [S,L] (for encoding every step)."""
-    episode_of_step = np.repeat(np.arange(self.num_episodes), self.length)
-    return self.tokens[episode_of_step], self.padding_mask[episode_of_step]
-
-  def select(self, episodes: np.ndarray) -> "StepArrays":
-    """The listed episodes only, re-tiled."""
-    episodes = np.asarray(episodes, np.int64)
-    steps = np.concatenate([np.arange(self.start[e], self.start[e] + self.length[e]) for e in episodes]) \
-        if len(episodes) else np.zeros(0, np.int64)
-    length = self.length[episodes]
-    per_step = lambda x: None if x is None else x[steps]
-    return StepArrays(
-        proprio=self.proprio[steps], actions=self.actions[steps],
-        start=np.concatenate([[0], np.cumsum(length)[:-1]]).astype(np.int64) if len(length) else length,
-        length=length, tokens=self.tokens[episodes], padding_mask=self.padding_mask[episodes],
-        task_id=self.task_id[episodes], variation=self.variation[episodes], paraphrase=self.paraphrase[episodes],
-        images=per_step(self.images), features=per_step(self.features))
-
-  def with_features(self, features: np.ndarray) -> "StepArrays":
-    if features.shape[0] != self.proprio.shape[0]:
-      raise ValueError(f"features cover {features.shape[0]} steps, the demonstrations {self.proprio.shape[0]}")
-    return dataclasses.replace(self, images=None, features=features)
+from mjx_instruct.data.loader import TaskSource
 
 
-class WindowedData:
-  """Right-aligned windows of `context` steps over StepArrays, batched as a pure function of (seed, step)."""
+def _gather(array, episodes: np.ndarray, steps: np.ndarray) -> np.ndarray:
+  if hasattr(array, "gather"):  # store.ChunkedArray: memory-mapped, gathers only what it needs
+    return array.gather(episodes, steps)
+  return np.asarray(array[episodes, steps])
 
-  def __init__(self, arrays: StepArrays, context: int, global_batch: int, seed: int):
-    if arrays.num_episodes == 0:
-      raise ValueError("no demonstrations to train on")
-    self.arrays, self.context, self.global_batch, self.seed = arrays, context, global_batch, seed
-    self.window_episode = np.repeat(np.arange(arrays.num_episodes), arrays.length)
-    self.window_step = np.concatenate([np.arange(n) for n in arrays.length])
-    self.num_windows = len(self.window_episode)
+
+class WindowSampler:
+  """Right-aligned windows of `context` steps over TaskSources; batch(step, rows) is pure in (seed, step)."""
+
+  def __init__(self, sources: Sequence[TaskSource], context: int, global_batch: int, seed: int):
+    if not sources:
+      raise ValueError("no task sources to train on")
+    keys = {s.per_step_key for s in sources}
+    if len(keys) != 1:
+      raise ValueError(f"all sources must share one per-step key, got {sorted(keys)}")
+    self.per_step_key = keys.pop()
+    self.sources, self.context, self.global_batch, self.seed = list(sources), context, global_batch, seed
+    source_ids, episodes, steps = [], [], []
+    for i, s in enumerate(self.sources):
+      chosen = np.arange(len(s.lengths)) if s.episodes is None else np.asarray(s.episodes, np.int64)
+      lengths = np.asarray(s.lengths, np.int64)[chosen]
+      source_ids.append(np.full(int(lengths.sum()), i, np.int64))
+      episodes.append(np.repeat(chosen, lengths))
+      steps.append(np.concatenate([np.arange(n) for n in lengths]) if len(lengths) else np.zeros(0, np.int64))
+    self.window_source = np.concatenate(source_ids)
+    self.window_episode = np.concatenate(episodes)
+    self.window_step = np.concatenate(steps)
+    self.num_windows = len(self.window_step)
+    if self.num_windows == 0:
+      raise ValueError("the selected episodes hold no steps (empty split?); pick other tasks or another split")
 
   @functools.lru_cache(maxsize=4)
   def _permutation(self, epoch: int) -> np.ndarray:
     return np.random.default_rng([self.seed, epoch]).permutation(self.num_windows)
 
-  def window_ids(self, step: int, rows: slice) -> np.ndarray:
+  def window_ids(self, step: int, rows: slice = slice(None)) -> np.ndarray:
     positions = step * self.global_batch + np.arange(self.global_batch)[rows]
     epochs, offsets = np.divmod(positions, self.num_windows)
     return np.asarray([self._permutation(int(e))[o] for e, o in zip(epochs, offsets)], np.int64)
 
   def batch(self, step: int, rows: slice = slice(None)) -> dict[str, np.ndarray]:
-    """The given rows of global batch `step`."""
+    """The given rows of global batch `step` (numpy)."""
     return self.windows(self.window_ids(step, rows))
 
   def windows(self, ids: np.ndarray) -> dict[str, np.ndarray]:
-    a, h = self.arrays, self.context
-    episode, t = self.window_episode[ids], self.window_step[ids]
-    offsets = np.arange(-h + 1, 1)
-    rel = t[:, None] + offsets[None, :]                      # [B, h] step within episode, < 0 = padding
-    valid = rel >= 0
-    absolute = a.start[episode][:, None] + np.maximum(rel, 0)
-    mask = valid.astype(np.float32)
-
-    def gather(x):
-      out = x[absolute]
-      return out * mask.reshape(mask.shape + (1,) * (out.ndim - 2)).astype(out.dtype)
-
-    actions = gather(a.actions)
-    prev_valid = (rel >= 1)[..., None]
-    prev = np.where(prev_valid, a.actions[np.maximum(absolute - 1, 0)], 0.0).astype(np.float32)
-    batch = {
-        "tokens": a.tokens[episode], "padding_mask": a.padding_mask[episode],
-        "proprio": gather(a.proprio), "prev_actions": prev, "actions": actions, "step_mask": mask,
-        "task_id": a.task_id[episode], "variation": a.variation[episode],
-        "episode": episode.astype(np.int32), "step": t.astype(np.int32),
+    b, h = len(ids), self.context
+    first = self.sources[0]
+    per_step = first.per_step[self.per_step_key]
+    out = {
+        self.per_step_key: np.zeros((b, h) + tuple(per_step.shape[2:]), per_step.dtype),
+        "tokens": np.zeros((b, first.tokens.shape[1]), np.int32),
+        "padding_mask": np.zeros((b, first.padding_mask.shape[1]), np.float32),
+        "proprio": np.zeros((b, h, first.proprio.shape[2]), np.float32),
+        "prev_actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
+        "actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
+        "step_mask": np.zeros((b, h), np.float32),
+        **{k: np.zeros(b, np.int32) for k in ("task_id", "variation", "episode", "step")},
     }
-    if a.features is not None:
-      batch["features"] = gather(a.features).astype(np.float32)
-    else:
-      batch["images"] = gather(a.images)
-    return batch
+    offsets = np.arange(h) - (h - 1)
+    source_of = self.window_source[ids]
+    for i in np.unique(source_of):
+      source = self.sources[i]
+      slots = np.flatnonzero(source_of == i)
+      episode, step = self.window_episode[ids[slots]], self.window_step[ids[slots]]
+      steps = step[:, None] + offsets[None, :]
+      valid = steps >= 0
+      mask = valid.astype(np.float32)
+      clipped, e = np.maximum(steps, 0), episode[:, None]
+      data = _gather(source.per_step[self.per_step_key], e, clipped)
+      out[self.per_step_key][slots] = data * valid.reshape(valid.shape + (1,) * (data.ndim - 2)).astype(data.dtype)
+      out["proprio"][slots] = _gather(source.proprio, e, clipped) * mask[..., None]
+      out["actions"][slots] = _gather(source.actions, e, clipped) * mask[..., None]
+      out["prev_actions"][slots] = _gather(source.actions, e, np.maximum(steps - 1, 0)) * (steps >= 1)[..., None]
+      out["step_mask"][slots] = mask
+      out["tokens"][slots] = np.asarray(source.tokens)[episode]
+      out["padding_mask"][slots] = np.asarray(source.padding_mask)[episode]
+      out["variation"][slots] = np.asarray(source.variation)[episode]
+      out["task_id"][slots] = source.task_id
+      out["episode"][slots] = episode
+      out["step"][slots] = step
+    return out
 
-  def sequential_batches(self, batch_size: int):
-    """Every window once, in order, in batches of batch_size; the last is padded with all-masked rows."""
+  def sequential_batches(self, batch_size: int) -> Iterator[dict[str, np.ndarray]]:
+    """Every window once, in order, batch_size at a time; the last batch is padded with all-masked rows."""
     for begin in range(0, self.num_windows, batch_size):
       ids = np.arange(begin, min(begin + batch_size, self.num_windows))
       batch = self.windows(np.concatenate([ids, np.zeros(batch_size - len(ids), np.int64)]))
@@ -142,22 +119,25 @@ class WindowedData:
       yield batch
 
 
-def synthetic_arrays(episodes: int, steps_per_episode: int, cameras: int, image_size: int | None = None,
-                     feature_dim: int | None = None, text_length: int = 16, seed: int = 0) -> StepArrays:
-  """Random demonstrations of the right shapes (benchmarks and tests): images when image_size is
-  given, else features of feature_dim. Actions are a fixed function of proprio, so the loss can fall."""
+def synthetic_sources(tasks: int, episodes: int, steps: int, cameras: int, image_size: int | None = None,
+                      feature_dim: int | None = None, text_length: int = 16, seed: int = 0) -> list[TaskSource]:
+  """Random demonstrations of the right shapes (benchmarks, tests): images when image_size is given,
+  else features of feature_dim. Episode lengths vary in 1..steps; targets are a fixed function of
+  proprio, so the loss can fall."""
   rng = np.random.default_rng(seed)
-  steps = episodes * steps_per_episode
-  proprio = rng.uniform(size=(steps, 4)).astype(np.float32)
-  actions = np.concatenate([proprio[:, :3], np.tile([1.0, 0, 0, 0], (steps, 1)), proprio[:, 3:]], 1).astype(np.float32)
-  length = np.full(episodes, steps_per_episode, np.int64)
-  tokens = rng.integers(1000, 2000, size=(episodes, text_length)).astype(np.int32)
-  per_step = {}
-  if image_size is not None:
-    per_step["images"] = rng.integers(0, 256, size=(steps, cameras, image_size, image_size, 3), dtype=np.uint8)
-  else:
-    per_step["features"] = rng.normal(size=(steps, cameras, feature_dim)).astype(np.float32)
-  return StepArrays(proprio=proprio, actions=actions, start=np.arange(episodes, dtype=np.int64) * steps_per_episode,
-                    length=length, tokens=tokens, padding_mask=np.zeros((episodes, text_length), np.float32),
-                    task_id=np.zeros(episodes, np.int32), variation=np.arange(episodes, dtype=np.int32) % 4,
-                    paraphrase=np.zeros(episodes, np.int32), **per_step)
+  out = []
+  for t in range(tasks):
+    proprio = rng.uniform(size=(episodes, steps, 4)).astype(np.float32)
+    actions = np.concatenate([proprio[..., :3], np.broadcast_to(np.float32([1, 0, 0, 0]), (episodes, steps, 4)),
+                              proprio[..., 3:]], axis=-1).astype(np.float32)
+    if image_size is not None:
+      per_step = {"images": rng.integers(0, 256, (episodes, steps, cameras, image_size, image_size, 3), np.uint8)}
+    else:
+      per_step = {"features": rng.normal(size=(episodes, steps, cameras, feature_dim)).astype(np.float32)}
+    out.append(TaskSource(
+        name=f"synthetic{t}", task_id=t, per_step=per_step, proprio=proprio, actions=actions,
+        lengths=rng.integers(1, steps + 1, episodes).astype(np.int32),
+        tokens=rng.integers(1000, 2000, (episodes, text_length)).astype(np.int32),
+        padding_mask=np.zeros((episodes, text_length), np.float32),
+        variation=(np.arange(episodes) % 4).astype(np.int32)))
+  return out

@@ -21,10 +21,10 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from mjx_instruct.data import augment
 from mjx_instruct.models import policy as policy_lib
 from mjx_instruct.models import pretrain as pretrain_lib
 from mjx_instruct.models import transformer as tfm
-from mjx_instruct.train import augment
 from mjx_instruct.train.config import OptimConfig, TrainConfig
 from mjx_instruct.train.model import BCModel
 
@@ -65,8 +65,9 @@ def window_features(model: BCModel, params: dict, frozen: dict, batch: dict, rng
   if "features" in batch:
     return batch["features"]
   images = batch["images"]
-  if rng is not None:
-    images = augment.rgb_jitter(rng, images, model.config.jitter)
+  if rng is not None and model.config.jitter_enabled:
+    # One jitter per (window, camera), shared over the history, as a lighting change would be.
+    images = augment.rgb_jitter(rng, images, model.config.jitter, shared_axes=(1,))
   return model.features(BCModel.encoder_params(params, frozen), images, batch["tokens"], batch["padding_mask"])
 
 

@@ -27,12 +27,15 @@ import numpy as np
 from jax.sharding import Mesh
 from tqdm import tqdm
 
+from mjx_instruct.data import loader as loader_lib
+from mjx_instruct.data import splits as splits_lib
+from mjx_instruct.data.store import Dataset
 from mjx_instruct.train import checkpoint as ckpt
 from mjx_instruct.train import config as config_lib
 from mjx_instruct.train import feature_cache
 from mjx_instruct.train import parallel
 from mjx_instruct.train import step as step_lib
-from mjx_instruct.train.data_source import StepArrays, WindowedData
+from mjx_instruct.train.data_source import WindowSampler
 from mjx_instruct.train.metrics_log import MetricsLog
 from mjx_instruct.train.model import BCModel
 
@@ -42,14 +45,34 @@ Validator = Callable[[int, BCModel, step_lib.TrainState], dict]
 
 @dataclasses.dataclass(frozen=True)
 class Demonstrations:
-  """What training reads: train/validation episodes, the image size and camera order, and a manifest
-  (dataset path, tasks, instruction split, ...) saved with every checkpoint."""
+  """What training reads: per-task sources of the train and validation episodes (data/loader.py), the
+  image size and camera order, and a manifest saved with every checkpoint (dataset path and config,
+  tasks, and "seen_instructions" {task: [[variation, paraphrase], ...]} of the training episodes)."""
 
-  train: StepArrays
-  val: StepArrays | None
+  train: list[loader_lib.TaskSource]
+  val: list[loader_lib.TaskSource]
   image_size: int
   cameras: tuple[str, ...]
   manifest: dict
+
+
+def open_demonstrations(data: config_lib.DataConfig) -> Demonstrations:
+  """The dataset folder data.path (written by the data stage), restricted to data.tasks."""
+  if not data.path:
+    raise ValueError("no dataset given: override data.path=DIR (a folder written by `mjx-instruct demos`)")
+  dataset = Dataset.open(data.path, verify="lazy")
+  tasks = list(data.tasks) or list(dataset.tasks)
+  train = loader_lib.sources_from_dataset(dataset, data.train_split, tasks)
+  val = [s for s in loader_lib.sources_from_dataset(dataset, data.val_split, tasks) if len(s.episodes)]
+  seen = {}
+  for task in tasks:
+    split = dataset.load(task, "split") == splits_lib.SPLITS.index(data.train_split)
+    pairs = np.stack([dataset.load(task, "variation")[split], dataset.load(task, "paraphrase")[split]], axis=1)
+    seen[task] = sorted({(int(v), int(p)) for v, p in pairs})
+  config = dataset.config
+  manifest = {"dataset": os.path.abspath(data.path), "dataset_config": config, "tasks": tasks,
+              "seen_instructions": {t: [list(x) for x in pairs] for t, pairs in seen.items()}}
+  return Demonstrations(train, val, int(config["image_size"]), tuple(config["cameras"]), manifest)
 
 
 @dataclasses.dataclass
@@ -87,17 +110,7 @@ def abstract_state(model: BCModel, optimizer, sharding) -> step_lib.TrainState:
   return ckpt.abstract_like(shapes, sharding)
 
 
-def _with_cached_features(model: BCModel, state: step_lib.TrainState, arrays: StepArrays | None, cache_dir,
-                          log) -> StepArrays | None:
-  if arrays is None or arrays.features is not None:
-    return arrays
-  tokens, padding = arrays.step_tokens()
-  encoder_params = BCModel.encoder_params(state.params, state.frozen)
-  features = feature_cache.cached_features(model, encoder_params, arrays.images, tokens, padding, cache_dir, log)
-  return arrays.with_features(features)
-
-
-def _validate(eval_step, state, val_data: WindowedData | None, batch: int, mesh: Mesh) -> dict[str, float]:
+def _validate(eval_step, state, val_data: WindowSampler | None, batch: int, mesh: Mesh) -> dict[str, float]:
   if val_data is None:
     return {}
   totals = None
@@ -116,6 +129,9 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
   if len(demos.cameras) != config.policy.num_cameras:
     raise ValueError(f"the dataset has {len(demos.cameras)} cameras {demos.cameras} but policy.num_cameras="
                      f"{config.policy.num_cameras}; override policy.num_cameras={len(demos.cameras)}")
+  if config.keep_best > 0 and not validators and not demos.val:
+    raise ValueError(f"keep_best > 0 needs validation metrics but the {config.data.val_split!r} split is empty; "
+                     "make a dataset with validation episodes or override keep_best=0")
   check_run_dir(config, run_dir)
   model = BCModel.create(config, demos.image_size)
   optimizer = step_lib.make_optimizer(config.optim, config.steps)
@@ -133,14 +149,13 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
                                                     opt_state=optimizer.init(t)), out_shardings=replicated)
     state = init(*loaded)
 
-  cache_dir = os.path.join(run_dir, "features") if config.encoder.cache_on_disk else None
-  train_arrays, val_arrays = demos.train, demos.val
-  if model.caches_features:
-    train_arrays = _with_cached_features(model, state, train_arrays, cache_dir, log)
-    val_arrays = _with_cached_features(model, state, val_arrays, cache_dir, log)
-  data = WindowedData(train_arrays, config.policy.context, config.global_batch, config.seed)
-  val_data = (WindowedData(val_arrays, config.policy.context, config.global_batch, config.seed)
-              if val_arrays is not None and val_arrays.num_episodes else None)
+  train_sources, val_sources = demos.train, demos.val
+  if model.caches_features and train_sources[0].per_step_key == "images":
+    cache_dir = os.path.join(run_dir, "features") if config.encoder.cache_on_disk else None
+    train_sources, val_sources = feature_cache.with_cached_features(
+        model, BCModel.encoder_params(state.params, state.frozen), [train_sources, val_sources], cache_dir, log)
+  data = WindowSampler(train_sources, config.policy.context, config.global_batch, config.seed)
+  val_data = WindowSampler(val_sources, config.policy.context, config.global_batch, config.seed) if val_sources else None
 
   batch_sharding = parallel.batch_sharding(mesh)
   train_step = jax.jit(step_lib.make_train_step(model, optimizer, config), in_shardings=(replicated, batch_sharding),

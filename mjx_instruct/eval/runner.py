@@ -1,0 +1,116 @@
+"""Evaluating checkpoints and reference agents on tasks; what `mjx-instruct eval` runs.
+
+    trained = load_trained("runs/bc", step="best")
+    report = evaluate_agents({"policy": policy_spec(trained), "expert": expert_spec()}, ["reach_target"],
+                             EvalConfig(episodes=500), trained.manifest, out_dir="results/bc")
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from jax.sharding import Mesh
+
+from mjx_instruct.data.tokenizer import Tokenizer
+from mjx_instruct.eval import evaluator as ev
+from mjx_instruct.eval import report as report_lib
+from mjx_instruct.tasks import env as env_lib
+from mjx_instruct.train import checkpoint as ckpt
+from mjx_instruct.train import config as config_lib
+from mjx_instruct.train import parallel
+from mjx_instruct.train import step as step_lib
+from mjx_instruct.train import trainer
+from mjx_instruct.train.model import BCModel
+
+
+@dataclasses.dataclass(frozen=True)
+class Trained:
+  model: BCModel
+  params: tuple[dict, dict]   # (trainable, frozen)
+  config: config_lib.TrainConfig
+  manifest: dict
+  step: int
+
+
+def load_trained(run_dir: str, step: str | int = "latest", mesh: Mesh | None = None) -> Trained:
+  """Restores a training run's checkpoint (any device count) with its config and data manifest."""
+  if not os.path.isdir(ckpt.checkpoint_dir(run_dir)):
+    raise ValueError(f"{run_dir!r} has no checkpoints/ folder; pass the --run-dir of a training run")
+  mesh = mesh or parallel.make_mesh()
+  manager = ckpt.make_manager(run_dir, read_only=True)
+  try:
+    first = ckpt.resolve_step(manager, "latest")
+    config = config_lib.from_dict(ckpt.read_json(manager, first, "config"))
+    resolved = ckpt.resolve_step(manager, step, config.best_metric, config.best_mode)
+    manifest = ckpt.read_json(manager, resolved, "manifest")
+    model = BCModel.create(config, int(manifest["image_size"]))
+    optimizer = step_lib.make_optimizer(config.optim, config.steps)
+    state = ckpt.restore_state(manager, resolved, trainer.abstract_state(model, optimizer, parallel.replicated(mesh)))
+  finally:
+    manager.close()
+  return Trained(model, (state.params, state.frozen), config, manifest, resolved)
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentSpec:
+  agent: ev.Agent
+  params: Any
+  image_size: int
+  cameras: tuple[str, ...]
+  text_length: int
+
+
+def policy_spec(trained: Trained) -> AgentSpec:
+  cameras = tuple(trained.manifest["cameras"])
+  return AgentSpec(ev.policy_agent(trained.model, cameras), trained.params, int(trained.manifest["image_size"]),
+                   cameras, trained.config.encoder.text_length)
+
+
+def reference_specs() -> dict[str, AgentSpec]:
+  """The expert (sanity) and random (floor) agents; they share one compiled rollout per task."""
+  agent = ev.scripted_agent()
+  cameras = env_lib.EnvConfig().cameras
+  return {"expert": AgentSpec(agent, jnp.float32(ev.EXPERT_EPS), 32, cameras, 16),
+          "random": AgentSpec(agent, jnp.float32(ev.RANDOM_EPS), 32, cameras, 16)}
+
+
+def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.EvalConfig, manifest: dict | None = None,
+                    out_dir: str | None = None, mesh: Mesh | None = None, env_options: dict | None = None,
+                    meta: dict | None = None, log=print) -> dict[str, dict[str, dict]]:
+  """{agent name: {task: summary}}; writes results.json/.md (and GIFs) into out_dir when given.
+  Specs that share an Agent object (reference_specs) share each task's compiled rollout."""
+  mesh = mesh or parallel.make_mesh()
+  if out_dir:
+    for name in ("results.json", "results.md"):
+      if os.path.exists(os.path.join(out_dir, name)):
+        raise ValueError(f"{os.path.join(out_dir, name)} already exists; pass a new --out folder")
+  report: dict[str, dict[str, dict]] = {name: {} for name in specs}
+  for task in tasks:
+    evaluators: dict[int, ev.TaskEvaluator] = {}
+    for name, spec in specs.items():
+      render = spec.agent.needs_images or config.gif_episodes > 0
+      if id(spec.agent) not in evaluators:
+        env = env_lib.make(task, image_size=spec.image_size, cameras=spec.cameras, render=render,
+                           **(env_options or {}))
+        evaluators[id(spec.agent)] = ev.TaskEvaluator(env, spec.agent, spec.params, config,
+                                                      Tokenizer(length=spec.text_length), mesh)
+      evaluator = evaluators[id(spec.agent)]
+      results = evaluator.run(spec.params)
+      summary = report_lib.task_summary(task, results, manifest)
+      report[name][task] = summary
+      log(f"  {task:16s} {name:8s} success {100 * summary['success']:5.1f}% "
+          f"[{100 * summary['ci_low']:.1f}, {100 * summary['ci_high']:.1f}]  {summary['episodes']} episodes, "
+          f"{summary['episodes_per_s']:.1f} episodes/s (compile {evaluator.compile_s:.0f} s)")
+      if out_dir and results["frames"] is not None:
+        env = evaluator.env
+        texts = [env.instruction(int(v), int(p)) for v, p in zip(results["variation"], results["paraphrase"])]
+        report_lib.write_gifs(os.path.join(out_dir, "gifs", name), task, results["frames"], results, texts)
+  if out_dir:
+    run_meta = {"episodes": config.episodes, "seed": config.seed, "batch": config.batch,
+                "devices": [str(d) for d in mesh.devices.flat], "backend": jax.default_backend(), **(meta or {})}
+    report_lib.write_report(out_dir, report, run_meta)
+  return report

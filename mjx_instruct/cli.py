@@ -95,6 +95,36 @@ def _cmd_quickstart(args) -> int:
   return 0
 
 
+def _cmd_demos(args) -> int:
+  """Expert demonstrations into a dataset folder (resumable): progress bar, then a per-task table."""
+  import tqdm
+  from mjx_instruct.data import demos, splits
+  tasks = demos.resolve_tasks(args.tasks)
+  split_config = splits.SplitConfig.create(args.val_fraction, splits.parse_heldout(args.holdout_variations),
+                                           splits.parse_heldout(args.holdout_paraphrases))
+  config = demos.DemoConfig(tasks=tasks, per_variation=args.per_variation, per_task=args.per_task,
+                            image_size=args.size, batch=args.batch, seed=args.seed, depth=args.depth,
+                            max_attempts=args.max_attempts, splits=split_config)
+  total = sum(demos.task_metadata(config, t, i)["episodes_requested"] for i, t in enumerate(tasks))
+  t0 = time.perf_counter()
+  with tqdm.tqdm(total=total, unit="demo", desc="demos", dynamic_ncols=True) as bar:
+    def progress(task, count):
+      bar.set_postfix_str(task)
+      bar.update(count)
+    summary = demos.generate(config, args.out, progress=progress)
+  wall = time.perf_counter() - t0
+  print(f"\n{'task':24s} {'demos':>7s} {'attempts':>9s} {'expert success':>15s} {'new':>6s} {'new demos/s':>12s} "
+        f"{'compile s':>10s}")
+  for task, row in summary.items():
+    rate = row.new_demos / row.seconds if row.seconds else float("nan")
+    print(f"{task:24s} {row.demos:7d} {row.attempts:9d} {row.success_rate:15.1%} {row.new_demos:6d} {rate:12.1f} "
+          f"{row.compile_seconds:10.0f}")
+  new = sum(r.new_demos for r in summary.values())
+  print(f"wrote {new} new demos to {args.out} in {wall:.0f} s (incl. compiling); "
+        f"{total - new} were already there")
+  return 0
+
+
 def main(argv=None) -> int:
   parser = argparse.ArgumentParser(prog="mjx-instruct", description=__doc__)
   sub = parser.add_subparsers(dest="command", required=True)
@@ -115,6 +145,23 @@ def main(argv=None) -> int:
   p.add_argument("--seed", type=int, default=0)
   p.add_argument("--out", default="out/quickstart.json")
   p.set_defaults(func=_cmd_quickstart)
+  p = sub.add_parser("demos", help="generate expert demonstrations into a dataset folder (resumable)")
+  p.add_argument("--tasks", required=True, help="comma-separated task names, or 'all'")
+  count = p.add_mutually_exclusive_group(required=True)
+  count.add_argument("--per-variation", type=int, help="demos for every variation")
+  count.add_argument("--per-task", type=int, help="demos per task, spread evenly over its variations")
+  p.add_argument("--out", required=True, help="dataset folder (created; re-run the same command to resume)")
+  p.add_argument("--size", type=int, default=128, help="image height = width in pixels")
+  p.add_argument("--batch", type=int, default=64, help="episodes per jitted rollout (and per chunk on disk)")
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--depth", action="store_true", help="also store depth images")
+  p.add_argument("--val-fraction", type=float, default=0.1, help="episodes (by seed) in the validation split")
+  p.add_argument("--holdout-variations", action="append", metavar="TASK:IDS",
+                 help="variations for the unseen_variation split, e.g. push_buttons:0-19 (repeatable)")
+  p.add_argument("--holdout-paraphrases", action="append", metavar="TASK:IDS",
+                 help="paraphrase indices for the unseen_paraphrase split, e.g. push_buttons:2 (repeatable)")
+  p.add_argument("--max-attempts", type=int, default=50, help="rollout batches per chunk before giving up")
+  p.set_defaults(func=_cmd_demos)
   args = parser.parse_args(argv)
   try:
     return args.func(args)

@@ -125,6 +125,28 @@ def _cmd_demos(args) -> int:
   return 0
 
 
+def _cmd_pretrain(args) -> int:
+  """M3AE pretraining on rendered image-caption pairs; prints the linear-probe table at the end."""
+  import dataclasses
+  from mjx_instruct.train import pretrain_encoder as pretrain_lib
+  fields = {f.name: f for f in dataclasses.fields(pretrain_lib.PretrainConfig)}
+  values = {}
+  for item in args.set:
+    key, sep, raw = item.partition("=")
+    if not sep or key not in fields:
+      raise ValueError(f"bad --set {item!r}: use key=value with key one of {sorted(fields)}")
+    values[key] = None if raw.lower() == "none" else (raw if key == "model" else int(float(raw)) if "." not in raw
+                                                      and "e" not in raw else float(raw))
+  summary = pretrain_lib.pretrain_encoder(pretrain_lib.PretrainConfig(**values), args.out, stop_after=args.stop_after)
+  if summary is None:
+    return 0
+  print(f"\nlinear probe on held-out single-object scenes ({args.out}/summary.json):")
+  print(f"  {'features':12s} " + " ".join(f"{p:>9s}" for p in summary["probe"]["chance"]))
+  for name, accuracies in summary["probe"].items():
+    print(f"  {name:12s} " + " ".join(f"{a:9.1%}" for a in accuracies.values()))
+  return 0
+
+
 def main(argv=None) -> int:
   parser = argparse.ArgumentParser(prog="mjx-instruct", description=__doc__)
   sub = parser.add_subparsers(dest="command", required=True)
@@ -162,6 +184,12 @@ def main(argv=None) -> int:
                  help="paraphrase indices for the unseen_paraphrase split, e.g. push_buttons:2 (repeatable)")
   p.add_argument("--max-attempts", type=int, default=50, help="rollout batches per chunk before giving up")
   p.set_defaults(func=_cmd_demos)
+  p = sub.add_parser("pretrain", help="pretrain the M3AE encoder on rendered image-caption pairs (resumable)")
+  p.add_argument("--out", required=True, help="run directory (re-run the same command to resume)")
+  p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                 help="PretrainConfig field, e.g. --set steps=2000 --set model=B/16 --set width=none")
+  p.add_argument("--stop-after", type=int, help="stop after this many steps in total (run in stages)")
+  p.set_defaults(func=_cmd_pretrain)
   args = parser.parse_args(argv)
   try:
     return args.func(args)

@@ -1,0 +1,218 @@
+"""Pretraining the M3AE encoder on simulator-rendered image-caption pairs, with Orbax checkpoints.
+
+    run = pretrain_encoder(PretrainConfig(steps=2000), "runs/m3ae_tiny")   # resumable
+    config, encoder_params = load_encoder("runs/m3ae_tiny")                  # -> FeatureEncoder {"m3ae": ...}
+
+Data: `CaptionScene` renders `scenes` random scenes from every policy camera; each image is paired
+with its scene's caption, and the text-only term reads the instruction corpus of all tasks plus the
+captions. Both are a pure function of the seed, and the batch of step t is a pure function of
+(seed, t), so a killed run that restarts from its last checkpoint continues exactly where an
+uninterrupted run would be.
+
+The probe (`probe.json`) fits linear classifiers on frozen image-only features of held-out scenes
+(colour, shape and left/centre/right of object 0) for the pretrained encoder and for the same
+architecture at random init.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import orbax.checkpoint as ocp
+from tqdm import tqdm
+
+from mjx_instruct.data import captions as captions_lib
+from mjx_instruct.data.tokenizer import Tokenizer
+from mjx_instruct.models import m3ae as m3ae_lib
+from mjx_instruct.models import pretrain as pretrain_lib
+from mjx_instruct.models import probe as probe_lib
+
+CONFIG_FILE = "pretrain_config.json"
+ENCODER_DIR = "encoder"
+
+
+@dataclasses.dataclass(frozen=True)
+class PretrainConfig:
+  """Defaults: a small M3AE that pretrains on a 2-core CPU in minutes. Paper scale: model="B/16",
+  width/depth/heads None (the named size), image_size=128+, scenes in the 100k, steps in the 100k."""
+
+  model: str = "tiny/8"
+  width: int | None = 128   # None: the named size's own width/depth/heads
+  depth: int | None = 4
+  heads: int | None = 4
+  decoder_width: int = 128
+  decoder_depth: int = 2
+  decoder_heads: int = 4
+  image_size: int = 64
+  text_length: int = 64
+  scenes: int = 1024
+  batch_size: int = 64
+  text_batch_size: int = 32
+  steps: int = 1000
+  learning_rate: float = 1e-3
+  warmup_steps: int = 100
+  seed: int = 0
+  checkpoint_every: int = 250
+  probe_scenes: int = 600  # held-out scenes for the probe (2/3 fit, 1/3 test)
+
+  def m3ae_config(self) -> m3ae_lib.M3AEConfig:
+    sized = {k: v for k, v in (("width", self.width), ("depth", self.depth), ("heads", self.heads)) if v is not None}
+    return m3ae_lib.m3ae_config(self.model, decoder_width=self.decoder_width, decoder_depth=self.decoder_depth,
+                                decoder_heads=self.decoder_heads, **sized)
+
+
+def _check_run_dir(config: PretrainConfig, out_dir: str) -> None:
+  path = os.path.join(out_dir, CONFIG_FILE)
+  wanted = dataclasses.asdict(config)
+  if os.path.exists(path):
+    with open(path) as f:
+      stored = json.load(f)
+    if stored != wanted:
+      changed = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
+      raise ValueError(f"{out_dir} holds a pretraining run with a different config (fields {changed}); "
+                       f"use a new --out directory or the same settings to resume. Nothing was changed.")
+    return
+  os.makedirs(out_dir, exist_ok=True)
+  with open(path, "w") as f:
+    json.dump(wanted, f, indent=2)
+
+
+@dataclasses.dataclass
+class CaptionData:
+  images: np.ndarray        # uint8 [N * ncam, H, W, 3]
+  tokens: np.ndarray        # int32 [N * ncam, L]
+  padding: np.ndarray       # float32 [N * ncam, L]
+  text_tokens: np.ndarray   # int32 [M, L] text-only corpus
+  text_padding: np.ndarray
+
+
+def make_caption_data(config: PretrainConfig, tokenizer: Tokenizer, scene: captions_lib.CaptionScene) -> CaptionData:
+  layouts, images = scene.render_batch(jax.random.PRNGKey(config.seed), config.scenes)
+  text_rng = np.random.default_rng(config.seed)
+  texts = [captions_lib.caption(layouts, i, text_rng) for i in range(config.scenes)]
+  tokens, padding = tokenizer(texts)
+  ncam = images.shape[1]
+  corpus_tokens, corpus_padding = tokenizer(captions_lib.instruction_corpus() + texts)
+  return CaptionData(images=images.reshape((-1,) + images.shape[2:]), tokens=np.repeat(tokens, ncam, axis=0),
+                     padding=np.repeat(padding, ncam, axis=0), text_tokens=corpus_tokens, text_padding=corpus_padding)
+
+
+def batch_at(data: CaptionData, config: PretrainConfig, step: int) -> dict:
+  """The batch of `step`: a pure function of (seed, step)."""
+  rng = np.random.default_rng([config.seed, step])
+  pairs = rng.integers(0, len(data.images), config.batch_size)
+  texts = rng.integers(0, len(data.text_tokens), config.text_batch_size)
+  return pretrain_lib.batch_dict((data.images[pairs], data.tokens[pairs], data.padding[pairs]),
+                                 (data.text_tokens[texts], data.text_padding[texts]))
+
+
+def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | None = None, log=print) -> dict | None:
+  """Trains (or resumes) and probes; returns the summary also written to `out_dir/summary.json`.
+
+  stop_after: end this call after that many steps in total (checkpointed), for runs in stages;
+  returns None then, and the same call without it finishes the run.
+  """
+  _check_run_dir(config, out_dir)
+  m3ae_config = config.m3ae_config()
+  if not 0 <= config.warmup_steps < config.steps:
+    raise ValueError(f"warmup_steps ({config.warmup_steps}) must be smaller than steps ({config.steps})")
+  if config.image_size % m3ae_config.patch_size:
+    raise ValueError(f"image_size {config.image_size} is not a multiple of the patch size {m3ae_config.patch_size}")
+  tokenizer = Tokenizer(length=config.text_length)
+  scene = captions_lib.CaptionScene(captions_lib.CaptionSceneConfig(image_size=config.image_size))
+  t0 = time.perf_counter()
+  data = make_caption_data(config, tokenizer, scene)
+  log(f"rendered {config.scenes} scenes x {len(scene.config.cameras)} cameras in {time.perf_counter() - t0:.1f} s; "
+      f"{len(data.text_tokens)} text-only sentences")
+
+  objective = pretrain_lib.m3ae_objective(m3ae_config)
+  optimizer = pretrain_lib.make_optimizer(pretrain_lib.OptimizerConfig(
+      learning_rate=config.learning_rate, warmup_steps=config.warmup_steps, total_steps=config.steps,
+      clip_grad_norm=1.0))
+  rng = jax.random.PRNGKey(config.seed)
+  params = objective.init(rng, batch_at(data, config, 0))
+  state = {"params": params, "opt_state": optimizer.init(params)}
+
+  manager = ocp.CheckpointManager(os.path.abspath(os.path.join(out_dir, "checkpoints")),
+                                  options=ocp.CheckpointManagerOptions(max_to_keep=2))
+  start = manager.latest_step() or 0
+  if start:
+    state = manager.restore(start, args=ocp.args.StandardRestore(state))
+    log(f"resumed from step {start}")
+  step_fn = jax.jit(pretrain_lib.make_train_step(objective, optimizer), donate_argnums=(0, 1))
+  history_path = os.path.join(out_dir, "metrics.jsonl")
+  params, opt_state = state["params"], state["opt_state"]
+  end = config.steps if stop_after is None else min(stop_after, config.steps)
+  bar = tqdm(range(start, end), initial=start, total=config.steps, desc="pretrain", unit="step")
+  for step in bar:
+    params, opt_state, metrics = step_fn(params, opt_state, batch_at(data, config, step),
+                                         jax.random.fold_in(rng, step))
+    done = step + 1
+    if done % 50 == 0 or done == config.steps:
+      host = {k: float(v) for k, v in jax.device_get(metrics).items()}
+      if host["all_finite"] < 1.0:
+        raise FloatingPointError(f"non-finite loss or gradient at step {done}: {host}")
+      bar.set_postfix(loss=f"{host['loss']:.3f}", image=f"{host['image_loss']:.3f}", text=f"{host['text_loss']:.3f}")
+      with open(history_path, "a") as f:
+        f.write(json.dumps(dict(host, step=done)) + "\n")
+    if done % config.checkpoint_every == 0 or done == end:
+      manager.save(done, args=ocp.args.StandardSave({"params": params, "opt_state": opt_state}))
+  manager.wait_until_finished()
+  manager.close()
+  if end < config.steps:
+    log(f"stopped after step {end} of {config.steps}; run again to continue")
+    return None
+
+  encoder_dir = os.path.abspath(os.path.join(out_dir, ENCODER_DIR))
+  if not os.path.exists(encoder_dir):
+    ocp.StandardCheckpointer().save(encoder_dir, params["encoder"])
+    ocp.StandardCheckpointer().wait_until_finished()
+  accuracies = probe(config, params["encoder"], scene)
+  summary = {"steps": config.steps, "probe": accuracies, "config": dataclasses.asdict(config)}
+  with open(os.path.join(out_dir, "summary.json"), "w") as f:
+    json.dump(summary, f, indent=2)
+  return summary
+
+
+def load_encoder(run_dir: str) -> tuple[m3ae_lib.M3AEConfig, dict]:
+  """(M3AEConfig, encoder params) of a finished pretraining run."""
+  path = os.path.join(run_dir, CONFIG_FILE)
+  encoder_dir = os.path.abspath(os.path.join(run_dir, ENCODER_DIR))
+  if not os.path.exists(path) or not os.path.isdir(encoder_dir):
+    raise ValueError(f"{run_dir} is not a finished pretraining run (needs {CONFIG_FILE} and {ENCODER_DIR}/); "
+                     f"run `mjx-instruct pretrain --out {run_dir}` first")
+  with open(path) as f:
+    config = PretrainConfig(**json.load(f))
+  m3ae_config = config.m3ae_config()
+  abstract = jax.eval_shape(lambda: m3ae_lib.init_m3ae_encoder(jax.random.PRNGKey(0), m3ae_config,
+                                                               config.image_size, config.text_length))
+  return m3ae_config, ocp.StandardCheckpointer().restore(encoder_dir, abstract)
+
+
+def probe(config: PretrainConfig, encoder_params: dict, scene: captions_lib.CaptionScene) -> dict:
+  """Held-out linear-probe accuracy per property, pretrained vs random init, on image-only features
+  of single-object scenes seen from the left shoulder (the encoder never sees the caption here)."""
+  m3ae_config = config.m3ae_config()
+  layouts, images = scene.render_batch(jax.random.PRNGKey(config.seed + 1_000_003), config.probe_scenes, max_count=1)
+  labels = captions_lib.probe_labels(layouts)
+  encode = jax.jit(lambda p, x: m3ae_lib.encode_multiscale(p, x, None, None, config=m3ae_config))
+  random_params = m3ae_lib.init_m3ae_encoder(jax.random.PRNGKey(config.seed + 7), m3ae_config, config.image_size)
+  views = images[:, 1]  # left_shoulder: sees the whole table
+  split = 2 * len(views) // 3
+  results = {}
+  for name, params in (("pretrained", encoder_params), ("random_init", random_params)):
+    features = np.concatenate([np.asarray(encode(params, views[i:i + 100])) for i in range(0, len(views), 100)])
+    if not np.all(np.isfinite(features)):
+      raise FloatingPointError(f"non-finite {name} features in the probe")
+    results[name] = {
+        prop: probe_lib.probe_accuracy(features[:split], y[:split], features[split:], y[split:],
+                                       captions_lib.PROBE_CLASSES[prop], ridge=1e-1)
+        for prop, y in labels.items()}
+  results["chance"] = {prop: float(np.max(np.bincount(y[split:])) / len(y[split:])) for prop, y in labels.items()}
+  return results

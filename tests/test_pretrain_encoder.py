@@ -1,0 +1,71 @@
+"""Caption scenes and encoder pretraining: captions say what the layout holds, runs resume exactly."""
+
+import dataclasses
+import functools
+import re
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_instruct.data import captions
+from mjx_instruct.tasks import colors
+from mjx_instruct.train import pretrain_encoder as pretrain_lib
+
+pytestmark = pytest.mark.xdist_group("pretrain")
+
+TINY = pretrain_lib.PretrainConfig(
+    model="tiny/8", width=32, depth=2, heads=2, decoder_width=32, decoder_depth=1, decoder_heads=2,
+    image_size=32, text_length=32, scenes=8, batch_size=4, text_batch_size=4, steps=4, warmup_steps=1,
+    checkpoint_every=2, probe_scenes=30)
+
+
+@functools.lru_cache(maxsize=None)
+def scene():
+  return captions.CaptionScene(captions.CaptionSceneConfig(image_size=32))
+
+
+def test_captions_name_every_object_and_images_show_them():
+  layouts, images = scene().render_batch(jax.random.PRNGKey(3), 12)
+  assert images.shape == (12, 3, 32, 32, 3) and images.dtype == np.uint8
+  rng = np.random.default_rng(0)
+  for i in range(12):
+    text = captions.caption(layouts, i, rng)
+    count = int(layouts.count[i])
+    for slot in range(count):
+      assert colors.COLOR_NAMES[int(layouts.colour[i, slot])] in text
+    for slot in range(count, captions.MAX_OBJECTS):  # hidden objects are never mentioned
+      assert not re.search(rf"\b{colors.COLOR_NAMES[int(layouts.colour[i, slot])]}\b", text)
+  # Different layouts give different pictures.
+  assert np.abs(images[0].astype(int) - images[1].astype(int)).mean() > 1.0
+
+
+def test_single_object_scenes_and_probe_labels():
+  layouts, _ = scene().render_batch(jax.random.PRNGKey(4), 16, max_count=1)
+  assert np.all(np.asarray(layouts.count) == 1)
+  labels = captions.probe_labels(layouts)
+  y = np.asarray(layouts.position)[:, 0, 1]
+  np.testing.assert_array_equal(labels["position"] == 2, y > captions.SPAWN_LOW[1] + 2 * (
+      captions.SPAWN_HIGH[1] - captions.SPAWN_LOW[1]) / 3)
+  with pytest.raises(ValueError, match="max_count"):
+    scene().render_batch(jax.random.PRNGKey(4), 2, max_count=0)
+
+
+def test_instruction_corpus_holds_task_instructions():
+  corpus = captions.instruction_corpus()
+  assert "push the maroon button" in corpus and len(corpus) == len(set(corpus)) > 100
+
+
+def test_resumed_pretraining_equals_uninterrupted_and_config_is_guarded(tmp_path):
+  whole = pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "whole"), log=lambda *_: None)
+  assert pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "staged"), stop_after=2, log=lambda *_: None) is None
+  staged = pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "staged"), log=lambda *_: None)
+  _, a = pretrain_lib.load_encoder(str(tmp_path / "whole"))
+  _, b = pretrain_lib.load_encoder(str(tmp_path / "staged"))
+  jax.tree.map(lambda x, y: np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6), a, b)
+  assert whole["probe"] == staged["probe"]
+  assert set(whole["probe"]) == {"pretrained", "random_init", "chance"}
+  with pytest.raises(ValueError, match="different config"):
+    pretrain_lib.pretrain_encoder(dataclasses.replace(TINY, steps=5), str(tmp_path / "whole"))
+  with pytest.raises(ValueError, match="not a finished pretraining run"):
+    pretrain_lib.load_encoder(str(tmp_path / "missing"))

@@ -142,7 +142,7 @@ class DatasetWriter:
                            "into it; choose a new or empty --out folder")
       self.root.mkdir(parents=True, exist_ok=True)
       self.manifest = {"format": FORMAT, "schema_version": SCHEMA_VERSION, "config": self.config, "complete": False,
-                       "tasks": {t: {"meta": m, "chunks": [], "totals": {}, "complete": False}
+                       "task_order": list(task_meta), "tasks": {t: {"meta": m, "chunks": [], "totals": {}, "complete": False}
                                  for t, m in task_meta.items()}}
       self._save()
     for task in self.manifest["tasks"]:
@@ -320,7 +320,8 @@ class Dataset:
 
   @property
   def tasks(self) -> tuple[str, ...]:
-    return tuple(self.manifest["tasks"])
+    """Task names in generation order (the manifest's JSON object keys are sorted)."""
+    return tuple(self.manifest["task_order"])
 
   def task_meta(self, task: str) -> dict:
     return self._entry(task)["meta"]
@@ -337,7 +338,7 @@ class Dataset:
 
   def _entry(self, task: str) -> dict:
     if task not in self.manifest["tasks"]:
-      raise ValueError(f"dataset {self.root} has no task {task!r}; it has {', '.join(self.manifest['tasks'])}")
+      raise ValueError(f"dataset {self.root} has no task {task!r}; it has {', '.join(self.tasks)}")
     return self.manifest["tasks"][task]
 
   def array(self, task: str, name: str) -> ChunkedArray:

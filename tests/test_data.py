@@ -102,6 +102,10 @@ def test_counts_shapes_and_contents(datasets):
         env.variation_count, None, 6)))
     assert np.all(ds.load(task, "success")) and np.all((lengths >= 1) & (lengths <= s))
     rgb_all, actions = np.asarray(rgb), ds.load(task, "actions")
+    # On disk a chunk's per-step arrays stop at its longest episode; reads pad with zeros to max_steps.
+    first_chunk = ds.manifest["tasks"][task]["chunks"][0]
+    assert first_chunk["files"]["rgb.npy"]["shape"][1] == lengths[:first_chunk["episodes"]].max() < s
+    np.testing.assert_array_equal(rgb.gather(np.arange(n)[:, None], np.arange(s)[None, :]), rgb_all)
     for i, length in enumerate(lengths):
       assert rgb_all[i, :length].any() and not rgb_all[i, length:].any()  # zero-filled past the end
       assert not actions[i, length:].any()
@@ -322,6 +326,9 @@ def test_loader_over_dataset_features_and_sharding(datasets):
   # Cached features replace images under their own key.
   features = [s.replace(per_step={"features": np.ones(s.actions.shape[:2] + (3, 5), np.float32)}) for s in sources]
   assert next(loader.WindowLoader(features, batch_size=8))["features"].shape == (8, 4, 3, 5)
+  indices_only = next(loader.WindowLoader([s.replace(per_step={}) for s in sources], batch_size=8, seed=3))
+  assert "images" not in indices_only and "features" not in indices_only
+  np.testing.assert_array_equal(indices_only["actions"], batch["actions"])
   mesh = jax.sharding.Mesh(np.array(jax.devices()[:1]), ("data",))
   sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("data"))
   sharded = next(loader.WindowLoader(sources, batch_size=8, seed=3, sharding=sharding,

@@ -6,7 +6,8 @@
 A rollout is `vmap(reset)` over the batch's episodes and a `lax.scan` over the task's `max_steps`
 macro steps of the scripted expert. Step t records the observation BEFORE action t (RGB per camera
 in CAMERAS order, proprio, gripper pose) and the expert action t; steps at and after an episode's
-length are zero-filled. Only successful episodes with finite numbers are kept.
+length are zero-filled, and on disk each chunk's per-step arrays are trimmed to its longest episode
+(read back zero-padded to max_steps). Only successful episodes with finite numbers are kept.
 
 Chunks. A task's requested episodes form a list of slots (one variation each, interleaved over
 variations so every chunk is balanced); chunk c fills slots [c*batch, (c+1)*batch). Attempt a of
@@ -213,7 +214,8 @@ def task_metadata(config: DemoConfig, task: str, task_id: int) -> dict:
   env, targets, slots = _task_plan(config, task)
   return {"task_id": task_id, "max_steps": env.max_steps, "variation_count": env.variation_count,
           "paraphrase_counts": env.paraphrase_counts.tolist(), "episodes_requested": int(len(slots)),
-          "chunks": int(-(-len(slots) // config.batch)), "cameras": list(CAMERAS)}
+          "chunks": int(-(-len(slots) // config.batch)), "cameras": list(CAMERAS),
+          "step_arrays": list(PER_STEP) + (["depth"] if config.depth else [])}
 
 
 def _instruction_table(env: env_lib.TaskEnv) -> list[list[str]]:
@@ -265,6 +267,9 @@ def generate(config: DemoConfig, out: str | os.PathLike, progress: Callable[[str
       variations = slots[chunk * config.batch:(chunk + 1) * config.batch]
       filled = fill_chunk(rollout, config, task, chunk, variations)
       arrays = filled.arrays
+      longest = int(arrays["length"].max())
+      for key in meta[task]["step_arrays"]:
+        arrays[key] = arrays[key][:, :longest]
       instructions = [texts[v][p] for v, p in zip(arrays["variation"], arrays["paraphrase"])]
       arrays["instruction"] = np.asarray(instructions, dtype=f"<U{width}")
       arrays["tokens"], arrays["padding_mask"] = tokenizer(instructions)

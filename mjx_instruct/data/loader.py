@@ -13,6 +13,8 @@ before the episode start are padding (step_mask 0, inputs zero). Every batch is 
   actions       float32 [B, h, 8]  the expert action at each slot (targets)
   step_mask     float32 [B, h]     1 = real step
   task_id, variation, episode, step   int32 [B]   (episode indexes the task's episodes; step = t)
+With an empty per_step mapping the batch carries no per-step inputs: a trainer holding features
+on the device gathers them itself from (task_id, episode, step - h + 1 + j) where step_mask is 1.
 
 Sampling is epoch-free: each task draws its (episode, step) windows from its own stream of
 random permutations, and each batch slot picks a task (uniformly unless `task_weights`). All
@@ -42,7 +44,7 @@ PER_STEP_KEYS = ("images", "features")
 class TaskSource:
   """One task's episodes. N episodes, S = max steps; arrays may be numpy or store.ChunkedArray (memory-mapped).
 
-  per_step: exactly one of {"images": uint8 [N, S, K, H, W, 3]} or {"features": [N, S, ...]}.
+  per_step: {"images": uint8 [N, S, K, H, W, 3]}, or {"features": [N, S, ...]}, or {} (indices only).
   episodes: the indices (into N) to sample from, e.g. one split; None = all.
   """
   name: str
@@ -57,8 +59,8 @@ class TaskSource:
   episodes: np.ndarray | None = None
 
   def __post_init__(self):
-    if len(self.per_step) != 1 or next(iter(self.per_step)) not in PER_STEP_KEYS:
-      raise ValueError(f"per_step must hold exactly one of {PER_STEP_KEYS}, got {list(self.per_step)}")
+    if len(self.per_step) > 1 or not set(self.per_step) <= set(PER_STEP_KEYS):
+      raise ValueError(f"per_step must hold one of {PER_STEP_KEYS} or nothing, got {list(self.per_step)}")
     n, s = self.actions.shape[:2]
     for name, value in [("proprio", self.proprio), *self.per_step.items()]:
       if tuple(value.shape[:2]) != (n, s):
@@ -72,8 +74,8 @@ class TaskSource:
       raise ValueError(f"task {self.name!r}: episode lengths must be in 1..{s}")
 
   @property
-  def per_step_key(self) -> str:
-    return next(iter(self.per_step))
+  def per_step_key(self) -> str | None:
+    return next(iter(self.per_step), None)
 
   def replace(self, **changes) -> "TaskSource":
     """A copy with fields replaced, e.g. per_step={"features": cached_features} for a frozen encoder."""
@@ -156,7 +158,7 @@ class WindowLoader:
     if history < 1 or batch_size < 1:
       raise ValueError(f"history and batch_size must be >= 1, got {history} and {batch_size}")
     keys = {s.per_step_key for s in sources}
-    tails = {tuple(s.per_step[s.per_step_key].shape[2:]) for s in sources}
+    tails = {tuple(s.per_step[s.per_step_key].shape[2:]) if s.per_step else () for s in sources}
     if len(keys) != 1 or len(tails) != 1:
       raise ValueError(f"all sources must share one per-step key and trailing shape, got {keys} and {tails}")
     self.per_step_key = keys.pop()
@@ -240,9 +242,11 @@ class WindowLoader:
     b, h = self.local_batch, self.history
     task_of_slot = self._rng.choice(len(self.sources), size=b, p=self._weights)
     first = self.sources[0]
-    per_step = first.per_step[self.per_step_key]
-    out = {
-        self.per_step_key: np.zeros((b, h) + tuple(per_step.shape[2:]), per_step.dtype),
+    out = {}
+    if self.per_step_key is not None:
+      per_step = first.per_step[self.per_step_key]
+      out[self.per_step_key] = np.zeros((b, h) + tuple(per_step.shape[2:]), per_step.dtype)
+    out.update({
         "tokens": np.zeros((b, first.tokens.shape[1]), np.int32),
         "padding_mask": np.zeros((b, first.padding_mask.shape[1]), np.float32),
         "proprio": np.zeros((b, h, first.proprio.shape[2]), np.float32),
@@ -250,7 +254,7 @@ class WindowLoader:
         "actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
         "step_mask": np.zeros((b, h), np.float32),
         **{k: np.zeros(b, np.int32) for k in ("task_id", "variation", "episode", "step")},
-    }
+    })
     offsets = np.arange(h) - (h - 1)
     for t, (source, stream) in enumerate(zip(self.sources, self._streams)):
       slots = np.flatnonzero(task_of_slot == t)
@@ -262,8 +266,10 @@ class WindowLoader:
       clipped, prev = np.maximum(steps, 0), np.maximum(steps - 1, 0)
       e = episode[:, None]
       mask = valid.astype(np.float32)
-      data = _gather(source.per_step[self.per_step_key], e, clipped)
-      out[self.per_step_key][slots] = data * valid.reshape(valid.shape + (1,) * (data.ndim - 2)).astype(data.dtype)
+      if self.per_step_key is not None:
+        data = _gather(source.per_step[self.per_step_key], e, clipped)
+        data[~valid] = 0
+        out[self.per_step_key][slots] = data
       out["proprio"][slots] = _gather(source.proprio, e, clipped) * mask[..., None]
       out["actions"][slots] = _gather(source.actions, e, clipped) * mask[..., None]
       out["prev_actions"][slots] = _gather(source.actions, e, prev) * (steps >= 1)[..., None]

@@ -9,7 +9,9 @@ folder appears only once all its files are complete (the folder itself is rename
 writer leaves either a whole chunk or a `.tmp-*` folder that the next run deletes. The manifest is
 rewritten after every chunk; a chunk folder whose manifest update was lost is adopted from its
 `chunk.json` after its checksums are verified. `.npy` files are memory-mapped on read
-(`np.load(mmap_mode="r")`), so a dataset larger than RAM is fine.
+(`np.load(mmap_mode="r")`), so a dataset larger than RAM is fine. Arrays that a task's metadata
+lists under "step_arrays" ([episodes, steps, ...]) may be stored trimmed along the step axis (to
+the chunk's longest episode) and read back zero-padded to the metadata's "max_steps".
 
 Reading verifies files against the manifest: sizes and `.npy` headers always, sha256 of every
 file at open (`verify="full"`, the default) or of each file when first loaded (`verify="lazy"`).
@@ -250,7 +252,8 @@ class ChunkedArray:
   """Read-only view of one array over all chunks of a task: shape (total episodes, ...).
 
   Chunk files are opened (memory-mapped) on first use. `gather(episodes, steps)` reads arbitrary
-  (episode, step) pairs without loading whole chunks; `np.asarray(x)` loads everything.
+  (episode, step) pairs without loading whole chunks; `np.asarray(x)` loads everything. Chunks
+  shorter than shape[1] along axis 1 read as zero-padded.
   """
 
   def __init__(self, loaders: list[Callable[[], np.ndarray]], counts: list[int], shape: tuple[int, ...],
@@ -258,6 +261,10 @@ class ChunkedArray:
     self._loaders, self._arrays = loaders, [None] * len(loaders)
     self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     self.shape, self.dtype = (int(self._offsets[-1]),) + tuple(shape), np.dtype(dtype)
+
+  def _padded(self, part: np.ndarray) -> np.ndarray:
+    missing = self.shape[1] - part.shape[1] if self.ndim > 1 else 0
+    return np.pad(part, [(0, 0), (0, missing)] + [(0, 0)] * (part.ndim - 2)) if missing > 0 else part
 
   def __len__(self) -> int:
     return self.shape[0]
@@ -272,7 +279,7 @@ class ChunkedArray:
     return self._arrays[i]
 
   def __array__(self, dtype=None, copy=None):
-    parts = [np.asarray(self.chunk(i)) for i in range(len(self._loaders))]
+    parts = [self._padded(np.asarray(self.chunk(i))) for i in range(len(self._loaders))]
     out = np.concatenate(parts) if parts else np.zeros(self.shape, self.dtype)
     return out.astype(dtype) if dtype is not None else out
 
@@ -281,11 +288,12 @@ class ChunkedArray:
     episodes, steps = np.broadcast_arrays(np.asarray(episodes, np.int64), np.asarray(steps, np.int64))
     if episodes.size and (episodes.min() < 0 or episodes.max() >= len(self)):
       raise IndexError(f"episode index out of range 0..{len(self) - 1}")
-    out = np.empty(episodes.shape + self.shape[2:], self.dtype)
+    out = np.zeros(episodes.shape + self.shape[2:], self.dtype)
     which = np.searchsorted(self._offsets, episodes, side="right") - 1
     for i in np.unique(which):
-      mask = which == i
-      out[mask] = self.chunk(int(i))[episodes[mask] - self._offsets[i], steps[mask]]
+      part = self.chunk(int(i))
+      mask = (which == i) & (steps < part.shape[1])  # steps past a trimmed chunk stay zero
+      out[mask] = part[episodes[mask] - self._offsets[i], steps[mask]]
     return out
 
 
@@ -357,8 +365,12 @@ class Dataset:
       return _load_npy(path, info)
 
     info = chunks[0]["files"][file]
-    return ChunkedArray([lambda c=c: loader(c) for c in chunks], [c["episodes"] for c in chunks],
-                        tuple(info["shape"][1:]), np.dtype(info["dtype"]))
+    tail = list(info["shape"][1:])
+    meta = self.task_meta(task)
+    if name in meta.get("step_arrays", ()):
+      tail[0] = meta["max_steps"]
+    return ChunkedArray([lambda c=c: loader(c) for c in chunks], [c["episodes"] for c in chunks], tuple(tail),
+                        np.dtype(info["dtype"]))
 
   def load(self, task: str, name: str) -> np.ndarray:
     """The whole array in memory (for the small per-episode and per-step arrays)."""

@@ -3,8 +3,8 @@
     config = DemoConfig(tasks=("reach_target", "push_button"), per_variation=10, image_size=128, batch=64)
     summary = generate(config, "data/demos")
 
-A rollout is `vmap(reset)` over the batch's episodes and a `lax.scan` over the task's `max_steps`
-macro steps of the scripted expert. Step t records the observation BEFORE action t (RGB per camera
+A rollout is `vmap(reset)` over the batch's episodes and a `lax.while_loop` over (at most) the
+task's `max_steps` macro steps of the scripted expert, ending when every episode is done. Step t records the observation BEFORE action t (RGB per camera
 in CAMERAS order, proprio, gripper pose) and the expert action t; steps at and after an episode's
 length are zero-filled, and on disk each chunk's per-step arrays are trimmed to its longest episode
 (read back zero-padded to max_steps). Only successful episodes with finite numbers are kept.
@@ -135,22 +135,34 @@ def rollout_fn(task: str, batch: int, image_size: int, depth: bool) -> Rollout:
   env = make_env(task, image_size, depth)
   steps = env.max_steps
 
-  def record(state, t):
-    action = state.info["expert_actions"][:, t]
+  def observe(state, t):
     rec = {"rgb": jnp.stack([state.obs["rgb"][c] for c in CAMERAS], axis=1), "proprio": state.obs["proprio"],
-           "gripper_pose": state.obs["gripper_pose"], "actions": action}
+           "gripper_pose": state.obs["gripper_pose"], "actions": state.info["expert_actions"][:, t]}
     if depth:
       rec["depth"] = jnp.stack([state.obs["depth"][c] for c in CAMERAS], axis=1)
-    return jax.vmap(env.step)(state, action), rec
+    return rec
+
+  # A while loop, not a scan: the batch stops once every episode is done (stepping a done state
+  # still costs a full macro step), e.g. after 1 of reach_target's 3 allowed steps.
+  def cond(carry):
+    t, state, _ = carry
+    return (t < steps) & ~jnp.all(state.done)
+
+  def body(carry):
+    t, state, buffers = carry
+    rec = observe(state, t)
+    buffers = {k: jax.lax.dynamic_update_index_in_dim(buffers[k], v, t, axis=1) for k, v in rec.items()}
+    return t + 1, jax.vmap(env.step)(state, rec["actions"]), buffers
 
   def run(keys, variations):
     state = jax.vmap(env.reset)(keys, variations)
-    final, rec = jax.lax.scan(record, state, jnp.arange(steps))
+    shapes = jax.eval_shape(lambda s: observe(s, 0), state)
+    buffers = {k: jnp.zeros((v.shape[0], steps) + v.shape[1:], v.dtype) for k, v in shapes.items()}
+    _, final, buffers = jax.lax.while_loop(cond, body, (jnp.int32(0), state, buffers))
     length = final.info["step"]
     valid = jnp.arange(steps)[None, :] < length[:, None]  # [B, S]
     out, finite = {}, jnp.ones(length.shape, bool)
-    for key, value in rec.items():
-      value = jnp.swapaxes(value, 0, 1)
+    for key, value in buffers.items():
       mask = valid.reshape(valid.shape + (1,) * (value.ndim - 2))
       out[key] = jnp.where(mask, value, jnp.zeros_like(value))
       if jnp.issubdtype(value.dtype, jnp.floating):

@@ -111,7 +111,11 @@ def _cmd_demos(args) -> int:
     def progress(task, count):
       bar.set_postfix_str(task)
       bar.update(count)
-    summary = demos.generate(config, args.out, progress=progress)
+    try:
+      summary = demos.generate(config, args.out, progress=progress)
+    except RuntimeError as e:  # an expert that keeps failing; finished chunks stay on disk
+      print(f"mjx-instruct demos: {e}", file=sys.stderr)
+      return 1
   wall = time.perf_counter() - t0
   print(f"\n{'task':24s} {'demos':>7s} {'attempts':>9s} {'expert success':>15s} {'new':>6s} {'new demos/s':>12s} "
         f"{'compile s':>10s}")

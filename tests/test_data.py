@@ -210,6 +210,11 @@ def test_config_mismatch_and_foreign_folders_are_refused(datasets, tmp_path):
   with pytest.raises(store.DatasetError, match="different configuration.*seed: dataset has 0, this run asks 5"):
     demos.generate(other, datasets["straight"])
   assert checksums(datasets["straight"]) == before
+  meta = json.loads((datasets["straight"] / store.MANIFEST).read_text())
+  task_meta = {t: meta["tasks"][t]["meta"] for t in TASKS}
+  with store.DatasetWriter(datasets["straight"], meta["config"], task_meta):
+    with pytest.raises(store.DatasetError, match="another process is writing"):
+      demos.generate(CONFIG, datasets["straight"])
   (tmp_path / "notes.txt").write_text("mine")
   with pytest.raises(store.DatasetError, match="not empty and has no manifest.json"):
     demos.generate(CONFIG, tmp_path)

@@ -259,48 +259,50 @@ def generate(config: DemoConfig, out: str | os.PathLike, progress: Callable[[str
   config.splits.check({t: e.variation_count for t, e in envs.items()},
                       {t: int(e.paraphrase_counts.max()) for t, e in envs.items()})
   meta = {task: task_metadata(config, task, i) for i, task in enumerate(config.tasks)}
-  writer = store.DatasetWriter(out, config.to_json(), meta)
-  summary = {}
-  for task in config.tasks:
-    env, _, slots = _task_plan(config, task)
-    texts = _instruction_table(env)
-    width = max(len(t) for row in texts for t in row)
-    done = writer.completed_chunks(task)
-    result = TaskSummary()
-    rollout = None
-    for chunk in range(meta[task]["chunks"]):
-      if chunk in done:
-        continue
-      if rollout is None:
-        t0 = time.perf_counter()
-        rollout = rollout_factory(task, config.batch, config.image_size, config.depth)
-        result.compile_seconds = time.perf_counter() - t0
-      t0 = time.perf_counter()
-      variations = slots[chunk * config.batch:(chunk + 1) * config.batch]
-      filled = fill_chunk(rollout, config, task, chunk, variations)
-      arrays = filled.arrays
-      longest = int(arrays["length"].max())
-      for key in meta[task]["step_arrays"]:
-        arrays[key] = arrays[key][:, :longest]
-      instructions = [texts[v][p] for v, p in zip(arrays["variation"], arrays["paraphrase"])]
-      arrays["instruction"] = np.asarray(instructions, dtype=f"<U{width}")
-      arrays["tokens"], arrays["padding_mask"] = tokenizer(instructions)
-      split = config.splits.assign(task, arrays["seed"], arrays["variation"], arrays["paraphrase"])
-      arrays["split"] = split
-      chunk_meta = {
-          "episodes": len(variations), "attempts": filled.attempts, "successes": filled.successes,
-          "variation_counts": {str(v): int(c) for v, c in zip(*np.unique(variations, return_counts=True))},
-          "split_counts": {name: int(np.sum(split == i)) for i, name in enumerate(splits_lib.SPLITS)},
-          "steps": int(arrays["length"].sum()),
-      }
-      writer.write_chunk(task, chunk, arrays, chunk_meta)
-      result.new_demos += len(variations)
-      result.seconds += time.perf_counter() - t0
-      if progress is not None:
-        progress(task, len(variations))
-    writer.mark_complete(task)
-    totals = writer.manifest["tasks"][task]["totals"]
-    result.demos, result.attempts, result.successes = totals["episodes"], totals["attempts"], totals["successes"]
-    summary[task] = result
-  writer.mark_complete()
+  with store.DatasetWriter(out, config.to_json(), meta) as writer:
+    summary = {task: _generate_task(writer, config, task, meta[task], tokenizer, progress, rollout_factory)
+               for task in config.tasks}
+    writer.mark_complete()
   return summary
+
+
+def _generate_task(writer: store.DatasetWriter, config: DemoConfig, task: str, meta: dict, tokenizer: Tokenizer,
+                   progress, rollout_factory) -> TaskSummary:
+  env, _, slots = _task_plan(config, task)
+  texts = _instruction_table(env)
+  width = max(len(t) for row in texts for t in row)
+  done = writer.completed_chunks(task)
+  result, rollout = TaskSummary(), None
+  for chunk in range(meta["chunks"]):
+    if chunk in done:
+      continue
+    if rollout is None:
+      t0 = time.perf_counter()
+      rollout = rollout_factory(task, config.batch, config.image_size, config.depth)
+      result.compile_seconds = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    variations = slots[chunk * config.batch:(chunk + 1) * config.batch]
+    filled = fill_chunk(rollout, config, task, chunk, variations)
+    arrays = filled.arrays
+    longest = int(arrays["length"].max())
+    for key in meta["step_arrays"]:
+      arrays[key] = arrays[key][:, :longest]
+    instructions = [texts[v][p] for v, p in zip(arrays["variation"], arrays["paraphrase"])]
+    arrays["instruction"] = np.asarray(instructions, dtype=f"<U{width}")
+    arrays["tokens"], arrays["padding_mask"] = tokenizer(instructions)
+    arrays["split"] = config.splits.assign(task, arrays["seed"], arrays["variation"], arrays["paraphrase"])
+    chunk_meta = {
+        "episodes": len(variations), "attempts": filled.attempts, "successes": filled.successes,
+        "variation_counts": {str(v): int(c) for v, c in zip(*np.unique(variations, return_counts=True))},
+        "split_counts": {name: int(np.sum(arrays["split"] == i)) for i, name in enumerate(splits_lib.SPLITS)},
+        "steps": int(arrays["length"].sum()),
+    }
+    writer.write_chunk(task, chunk, arrays, chunk_meta)
+    result.new_demos += len(variations)
+    result.seconds += time.perf_counter() - t0
+    if progress is not None:
+      progress(task, len(variations))
+  writer.mark_complete(task)
+  totals = writer.manifest["tasks"][task]["totals"]
+  result.demos, result.attempts, result.successes = totals["episodes"], totals["attempts"], totals["successes"]
+  return result

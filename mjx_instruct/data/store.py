@@ -20,6 +20,7 @@ Any mismatch raises `DatasetError` naming the file.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -34,6 +35,7 @@ SCHEMA_VERSION = 1
 FORMAT = "mjx_instruct.demos"
 MANIFEST = "manifest.json"
 CHUNK_META = "chunk.json"
+LOCK = ".lock"
 _TMP_PREFIX = ".tmp-"
 VERIFY_MODES = ("full", "lazy", "size")
 
@@ -128,27 +130,44 @@ def _diff(old: Any, new: Any, prefix: str = "") -> list[str]:
 
 
 class DatasetWriter:
-  """Creates or resumes a dataset folder. `tasks` = {name: static task metadata (JSON)}."""
+  """Creates or resumes a dataset folder. `tasks` = {name: static task metadata (JSON)}.
+
+  Holds an exclusive lock on DIR/.lock until close(), so two writers never share a folder.
+  """
 
   def __init__(self, root: str | os.PathLike, config: Mapping, tasks: Mapping[str, Mapping]):
     self.root = pathlib.Path(root)
     self.config = json.loads(json.dumps(dict(config)))  # JSON-normalised: tuples become lists
     task_meta = json.loads(json.dumps({t: dict(m) for t, m in tasks.items()}))
     manifest_path = self.root / MANIFEST
-    if manifest_path.exists():
-      self.manifest = _read_json(manifest_path)
-      self._check_same(self.manifest, task_meta)
-    else:
-      if self.root.exists() and any(p.name != ".DS_Store" for p in self.root.iterdir()):
-        raise DatasetError(f"{self.root} exists, is not empty and has no {MANIFEST}: refusing to write a dataset "
-                           "into it; choose a new or empty --out folder")
-      self.root.mkdir(parents=True, exist_ok=True)
-      self.manifest = {"format": FORMAT, "schema_version": SCHEMA_VERSION, "config": self.config, "complete": False,
-                       "task_order": list(task_meta), "tasks": {t: {"meta": m, "chunks": [], "totals": {}, "complete": False}
-                                 for t, m in task_meta.items()}}
-      self._save()
-    for task in self.manifest["tasks"]:
-      self._recover(task)
+    if not manifest_path.exists() and self.root.exists() and any(
+        p.name not in (LOCK, ".DS_Store") for p in self.root.iterdir()):
+      raise DatasetError(f"{self.root} exists, is not empty and has no {MANIFEST}: refusing to write a dataset "
+                         "into it; choose a new or empty --out folder")
+    self.root.mkdir(parents=True, exist_ok=True)
+    self._lock = open(self.root / LOCK, "a")
+    try:
+      fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+      self._lock.close()
+      raise DatasetError(f"another process is writing {self.root} (it holds {self.root / LOCK})") from None
+    try:
+      for path in self.root.glob(f"{_TMP_PREFIX}*"):  # a manifest update cut short
+        path.unlink()
+      if manifest_path.exists():
+        self.manifest = _read_json(manifest_path)
+        self._check_same(self.manifest, task_meta)
+      else:
+        self.manifest = {"format": FORMAT, "schema_version": SCHEMA_VERSION, "config": self.config,
+                         "complete": False, "task_order": list(task_meta),
+                         "tasks": {t: {"meta": m, "chunks": [], "totals": {}, "complete": False}
+                                   for t, m in task_meta.items()}}
+        self._save()
+      for task in self.manifest["tasks"]:
+        self._recover(task)
+    except BaseException:
+      self.close()
+      raise
 
   def _check_same(self, manifest: dict, task_meta: dict) -> None:
     if manifest.get("format") != FORMAT or manifest.get("schema_version") != SCHEMA_VERSION:
@@ -217,6 +236,16 @@ class DatasetWriter:
 
   def _save(self) -> None:
     write_json_atomic(self.root / MANIFEST, self.manifest)
+
+  def close(self) -> None:
+    """Releases the folder lock."""
+    self._lock.close()
+
+  def __enter__(self):
+    return self
+
+  def __exit__(self, *exc):
+    self.close()
 
 
 def _verify_files(folder: pathlib.Path, files: Mapping[str, Mapping], verify: str) -> None:

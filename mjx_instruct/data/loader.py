@@ -144,7 +144,9 @@ class WindowLoader:
     history: window length h.
     seed: fixes the sample stream and the jitter.
     task_weights: sampling probability per source (normalised); default uniform over tasks.
-    jitter: RGB jitter for "images" (one draw per sample and camera, shared over the history).
+    jitter: RGB jitter for "images" (one draw per sample and camera, shared over the history). It
+      runs on jax's default device, or on the mesh with `sharding`. On a CPU it is the bottleneck
+      (~34 windows/s of 4 x 3 x 128^2 images on the 2-core dev machine, vs ~2,000 without).
     sharding: a jax.sharding.NamedSharding whose first array axis is the batch; then batches are
       global jax.Arrays built with jax.make_array_from_process_local_data, else numpy arrays.
     prefetch: batches assembled ahead by a background thread (0 = none); call close() when done.
@@ -200,10 +202,8 @@ class WindowLoader:
       if self._jitter is not None:
         batch["images"] = self._jitter(jax.random.fold_in(self._jitter_key, index), batch["images"])
       return batch
-    if self._jitter is not None:
-      cpu = jax.devices("cpu")[0]
-      images = jax.device_put(host["images"], cpu)
-      host["images"] = np.asarray(self._jitter(jax.device_put(jax.random.fold_in(self._jitter_key, index), cpu), images))
+    if self._jitter is not None:  # on the default device (an accelerator if any), then back to numpy
+      host["images"] = np.asarray(self._jitter(jax.random.fold_in(self._jitter_key, index), host["images"]))
     return host
 
   def _from_queue(self) -> dict:

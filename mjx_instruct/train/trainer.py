@@ -132,9 +132,9 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
   if config.keep_best > 0 and not validators and not demos.val:
     raise ValueError(f"keep_best > 0 needs validation metrics but the {config.data.val_split!r} split is empty; "
                      "make a dataset with validation episodes or override keep_best=0")
-  check_run_dir(config, run_dir)
   model = BCModel.create(config, demos.image_size)
-  optimizer = step_lib.make_optimizer(config.optim, config.steps)
+  optimizer = step_lib.make_optimizer(config.optim, config.steps)  # validates the schedule before anything is written
+  check_run_dir(config, run_dir)
   replicated = parallel.replicated(mesh)
   manifest = dict(demos.manifest, image_size=demos.image_size, cameras=list(demos.cameras))
 

@@ -1,0 +1,133 @@
+"""Closed-loop evaluation: the scripted expert scores ~100% and a random policy ~0% on reach_target,
+runs are deterministic for a seed and balanced over variations, the learned-policy evaluator runs
+end to end from a tiny checkpoint, and the online history window matches the training windows.
+
+Compiling an env rollout costs ~1 minute on CPU: the expert and random agents share one compiled
+rollout (a noisy expert with eps 0 / 1), and the policy test compiles one more.
+"""
+
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_instruct.data.tokenizer import Tokenizer
+from mjx_instruct.eval import evaluator as ev
+from mjx_instruct.eval import report, runner, stats
+from mjx_instruct.tasks import env as env_lib
+from mjx_instruct.train import config as config_lib
+from mjx_instruct.train import data_source, trainer
+from mjx_instruct.train.model import BCModel
+
+pytestmark = pytest.mark.xdist_group("eval")
+
+TASK = "reach_target"
+CAMERAS = ("wrist", "left_shoulder", "right_shoulder")
+
+
+def test_wilson_interval():
+  low, high = stats.wilson_interval(0, 500)
+  assert low == 0.0 and 0.007 < high < 0.008
+  low, high = stats.wilson_interval(50, 100)
+  assert abs(low - 0.4038) < 1e-3 and abs(high - 0.5962) < 1e-3
+  assert stats.wilson_interval(10, 10)[1] == 1.0 and stats.wilson_interval(0, 0) == (0.0, 1.0)
+
+
+@pytest.fixture(scope="module")
+def scripted():
+  env = env_lib.make(TASK, render=False)
+  config = ev.EvalConfig(episodes=24, batch=16, seed=3)  # two chunks, the second partly used
+  return ev.TaskEvaluator(env, ev.scripted_agent(), jnp.float32(0.0), config, Tokenizer(length=16)), env
+
+
+def test_expert_succeeds_and_random_fails(scripted):
+  evaluator, env = scripted
+  expert = evaluator.run(jnp.float32(ev.EXPERT_EPS))
+  random = evaluator.run(jnp.float32(ev.RANDOM_EPS))
+  assert expert["success"].mean() >= 0.95 and np.all(expert["length"] == 1)
+  assert random["success"].mean() <= 0.1 and np.all(random["length"][~random["success"]] == env.max_steps)
+  np.testing.assert_array_equal(expert["variation"], np.arange(24) % env.variation_count)
+  summary = report.task_summary(TASK, expert, {"seen_instructions": {TASK: [[v, 0] for v in range(20)]}})
+  assert summary["episodes"] == 24 and summary["ci_low"] > 0.8
+  assert summary["seen"]["episodes"] + summary["unseen"]["episodes"] == 24
+
+
+def test_evaluation_is_deterministic_for_a_seed(scripted):
+  evaluator, _ = scripted
+  a, b = evaluator.run(jnp.float32(0.5)), evaluator.run(jnp.float32(0.5))
+  for key in ("success", "length", "paraphrase"):
+    np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_instruction_table_covers_every_paraphrase(scripted):
+  _, env = scripted
+  tokenizer = Tokenizer(length=16)
+  tokens, padding = ev.instruction_table(env, tokenizer)
+  assert tokens.shape == (env.variation_count, int(env.paraphrase_counts.max()), 16)
+  ids, _ = tokenizer(env.instruction(7, 2))
+  np.testing.assert_array_equal(tokens[7, 2], ids[0])
+
+
+def _tiny_model():
+  config = config_lib.apply_overrides(config_lib.get_config("debug"), ["policy.context=3"])
+  return BCModel.create(config, 32)
+
+
+def test_history_window_matches_training_windows():
+  """Three policy steps through the online buffers give the windows the sampler builds offline from
+  the same trajectory (features, proprio, prev_actions, step_mask)."""
+  model = _tiny_model()
+  agent = ev.policy_agent(model, CAMERAS)
+  trainable, frozen = jax.jit(model.init)(jax.random.key(0))
+  rng = np.random.default_rng(0)
+  images = rng.integers(0, 256, (3, 2, 3, 32, 32, 3), np.uint8)      # [T, N, K, H, W, 3]
+  proprio = rng.uniform(size=(3, 2, 4)).astype(np.float32)
+  tokens, padding = np.full((2, 16), 1000, np.int32), np.zeros((2, 16), np.float32)
+  carry, features, actions = agent.init(2), [], []
+  for t in range(3):
+    state = env_lib.State(data=None, obs={"rgb": {c: images[t, :, k] for k, c in enumerate(CAMERAS)},
+                                          "proprio": proprio[t]}, reward=None, done=None, metrics={}, info={})
+    action, carry = agent.act((trainable, frozen), carry, state, tokens, padding, None)
+    features.append(model.features(BCModel.encoder_params(trainable, frozen), images[t][:, None], tokens, padding)[:, 0])
+    actions.append(action)
+  source = loader_source(np.stack(features, 1), np.stack(proprio, 1), np.stack(actions, 1), tokens, padding)
+  window = data_source.WindowSampler([source], 3, 2, 0).windows(np.array([2, 5]))  # step 2 of both episodes
+  np.testing.assert_allclose(carry.features, window["features"], rtol=1e-5, atol=1e-6)
+  np.testing.assert_allclose(carry.proprio, window["proprio"])
+  np.testing.assert_allclose(carry.prev_actions, window["prev_actions"], rtol=1e-6)
+  np.testing.assert_array_equal(carry.step_mask, window["step_mask"])
+
+
+def loader_source(features, proprio, actions, tokens, padding):
+  from mjx_instruct.data.loader import TaskSource
+  n, steps = actions.shape[:2]
+  return TaskSource(name=TASK, task_id=0, per_step={"features": np.asarray(features)}, proprio=np.asarray(proprio),
+                    actions=np.asarray(actions), lengths=np.full(n, steps, np.int32), tokens=tokens,
+                    padding_mask=padding, variation=np.zeros(n, np.int32))
+
+
+def test_policy_evaluator_end_to_end(tmp_path):
+  config = config_lib.apply_overrides(config_lib.get_config("debug"), [
+      "steps=4", "checkpoint_every=2", "log_every=2", "encoder.features.pretrained=false"])
+  sources = data_source.synthetic_sources(1, 4, 2, cameras=3, image_size=32)
+  demos = trainer.Demonstrations(sources, sources, 32, CAMERAS, {"tasks": [TASK]})
+  run_dir, out_dir = str(tmp_path / "run"), str(tmp_path / "eval")
+  trainer.train(config, run_dir, demos, progress=False, log=lambda *a: None)
+  trained = runner.load_trained(run_dir, "best")
+  assert trained.step in (2, 4) and trained.model.encoder.trainable
+  eval_config = ev.EvalConfig(episodes=4, batch=4, gif_episodes=1)
+  result = runner.evaluate_agents({"policy": runner.policy_spec(trained)}, [TASK], eval_config, trained.manifest,
+                                  out_dir=out_dir, log=lambda *a: None)
+  summary = result["policy"][TASK]
+  assert summary["episodes"] == 4 and 0.0 <= summary["success"] <= 1.0 and summary["mean_length"] >= 1
+  with open(os.path.join(out_dir, "results.json")) as f:
+    assert json.load(f)["results"]["policy"][TASK]["episodes"] == 4
+  assert "| reach_target | policy |" in open(os.path.join(out_dir, "results.md")).read()
+  assert any(name.endswith(".gif") for name in os.listdir(os.path.join(out_dir, "gifs", "policy")))
+  with pytest.raises(ValueError, match="already exists"):
+    runner.evaluate_agents({"policy": runner.policy_spec(trained)}, [TASK], eval_config, out_dir=out_dir)
+  with pytest.raises(ValueError, match="no checkpoints"):
+    runner.load_trained(str(tmp_path))

@@ -1,15 +1,11 @@
 """The `mjx-instruct` command line."""
 
 import argparse
-import json
 import os
 import sys
 import time
 
 import mjx_instruct  # noqa: F401  (sets the XLA CPU flag before jax loads)
-
-QUICKSTART_TASKS = ("reach_target", "push_button", "pick_and_lift")
-
 
 def _cmd_tasks(args) -> int:
   from mjx_instruct.tasks import registry
@@ -66,32 +62,76 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_quickstart(args) -> int:
-  """Expert rollouts of a few tasks in parallel inside one jit each: success per task and episodes/s."""
-  import jax
-  import numpy as np
-  from mjx_instruct.tasks import env as env_lib
-  results = {}
-  print(f"devices: {jax.devices()}; {args.episodes} parallel episodes per task, images {args.size}px")
-  for name in args.tasks.split(","):
-    env = env_lib.make(name, image_size=args.size)
-    batch = env_lib.BatchedEnv(env, args.episodes)
-    run = jax.jit(lambda rng, batch=batch, env=env: jax.vmap(lambda s: env_lib.rollout_expert(env, s))(batch.reset(rng)))
-    t0 = time.perf_counter()
-    compiled = run.lower(jax.random.PRNGKey(args.seed)).compile()
-    t1 = time.perf_counter()
-    final = jax.block_until_ready(compiled(jax.random.PRNGKey(args.seed)))
-    t2 = time.perf_counter()
-    success = np.asarray(final.info["success"])
-    results[name] = {"success": float(success.mean()), "episodes": args.episodes,
-                     "episodes_per_s": args.episodes / (t2 - t1), "compile_s": t1 - t0,
-                     "example_instruction": env.instruction(0, 0)}
-    print(f"  {name:16s} expert success {success.mean():6.1%}   {args.episodes / (t2 - t1):7.1f} episodes/s "
-          f"(compile {t1 - t0:.0f} s)  e.g. \"{env.instruction(0, 0)}\"")
-  if args.out:
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-      json.dump(results, f, indent=2)
-    print(f"wrote {args.out}")
+  """The whole pipeline on the small embedded default (eval/pipeline.py): demos, BC training, evaluation."""
+  from mjx_instruct.eval import pipeline
+  config = pipeline.QuickstartConfig(
+      tasks=tuple(t.strip() for t in args.tasks.split(",") if t.strip()), per_variation=args.per_variation,
+      image_size=args.size, episodes=args.episodes, seed=args.seed, overrides=tuple(args.override), out=args.out)
+  t0 = time.perf_counter()
+  result = pipeline.run_pipeline(config)
+  stages = ", ".join(f"{k} {v:.0f} s" for k, v in result["seconds"].items())
+  print(f"\nquickstart finished in {time.perf_counter() - t0:.0f} s ({stages}); results in {result['eval_dir']}")
+  return 0
+
+
+def _mesh(devices):
+  from mjx_instruct.train import parallel
+  return parallel.make_mesh(devices)
+
+
+def _cmd_train(args) -> int:
+  """Behaviour cloning (train/trainer.py): resumable, data parallel over all devices."""
+  from mjx_instruct.train import config as config_lib
+  from mjx_instruct.train import parallel, trainer
+  parallel.maybe_initialize_distributed()
+  overrides = list(args.override) + ([f"data.path={args.data}"] if args.data else [])
+  config = config_lib.apply_overrides(config_lib.get_config(args.config), overrides)
+  mesh = _mesh(args.devices)
+  demos = trainer.open_demonstrations(config.data)
+  validators = []
+  if args.val_episodes:
+    from mjx_instruct.eval import runner
+    validators.append(runner.success_validator(list(demos.manifest["tasks"]), args.val_episodes, demos.image_size,
+                                               demos.cameras, config.encoder.text_length, mesh=mesh))
+  print(f"devices: {mesh.devices.size} x {mesh.devices.flat[0].platform}; global batch {config.global_batch}; "
+        f"run dir {args.run_dir}")
+  result = trainer.train(config, args.run_dir, demos, mesh=mesh, validators=validators)
+  print(f"trained to step {result.step}; checkpoints in {args.run_dir}/checkpoints")
+  return 0
+
+
+def _cmd_eval(args) -> int:
+  """Closed-loop evaluation of a checkpoint (and/or the scripted expert and a random policy)."""
+  from mjx_instruct.eval import evaluator as ev
+  from mjx_instruct.eval import report as report_lib
+  from mjx_instruct.eval import runner
+  from mjx_instruct.train import parallel
+  parallel.maybe_initialize_distributed()
+  mesh = _mesh(args.devices)
+  agents = [a.strip() for a in args.agents.split(",") if a.strip()]
+  unknown = set(agents) - {"policy", "expert", "random"}
+  if unknown or not agents:
+    raise ValueError(f"--agents takes a comma list of policy, expert, random; got {args.agents!r}")
+  specs, manifest, meta = {}, None, {}
+  if "policy" in agents:
+    if not args.checkpoint:
+      raise ValueError("evaluating the policy needs --checkpoint RUN_DIR (or pass --agents expert,random)")
+    trained = runner.load_trained(args.checkpoint, args.step, mesh)
+    specs["policy"], manifest = runner.policy_spec(trained), trained.manifest
+    meta = {"checkpoint": os.path.abspath(args.checkpoint), "step": trained.step}
+  references = runner.reference_specs()
+  specs.update({name: references[name] for name in agents if name != "policy"})
+  tasks = [t.strip() for t in args.tasks.split(",") if t.strip()] if args.tasks else list((manifest or {}).get("tasks", []))
+  if not tasks:
+    raise ValueError("no tasks: pass --tasks T1,T2 (defaults to the checkpoint's training tasks)")
+  out = args.out or (os.path.join(args.checkpoint, f"eval-step{meta['step']}-seed{args.seed}") if meta else None)
+  config = ev.EvalConfig(episodes=args.episodes, batch=args.batch, seed=args.seed, gif_episodes=args.gif)
+  print(f"devices: {mesh.devices.size} x {mesh.devices.flat[0].platform}; {args.episodes} episodes per task, "
+        f"chunks of {config.batch}")
+  report = runner.evaluate_agents(specs, tasks, config, manifest, out_dir=out, mesh=mesh, meta=meta)
+  print("\n" + report_lib.markdown_table(report))
+  if out:
+    print(f"wrote {out}/results.json and results.md")
   return 0
 
 
@@ -164,13 +204,39 @@ def main(argv=None) -> int:
   p.add_argument("--size", type=int, default=128)
   p.add_argument("--out", required=True)
   p.set_defaults(func=_cmd_render)
-  p = sub.add_parser("quickstart", help="the small embedded default: parallel expert episodes of a few tasks")
-  p.add_argument("--tasks", default=",".join(QUICKSTART_TASKS))
-  p.add_argument("--episodes", type=int, default=16)
-  p.add_argument("--size", type=int, default=64)
+  p = sub.add_parser("quickstart", help="the whole pipeline on a small default: demos, BC training, evaluation")
+  p.add_argument("--tasks", default="open_drawer")
+  p.add_argument("--per-variation", type=int, default=100, help="expert demos per variation")
+  p.add_argument("--episodes", type=int, default=60, help="evaluation episodes per task and agent")
+  p.add_argument("--size", type=int, default=32, help="image height = width in pixels")
   p.add_argument("--seed", type=int, default=0)
-  p.add_argument("--out", default="out/quickstart.json")
+  p.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                 help="edit the 'quickstart' training config, e.g. --override steps=2000")
+  p.add_argument("--out", default="out/quickstart", help="folder for demos, the run and evaluations (resumable)")
   p.set_defaults(func=_cmd_quickstart)
+  p = sub.add_parser("train", help="behaviour cloning on a dataset (resumable, data parallel over all devices)")
+  p.add_argument("--config", default="paper", help="a named config (mjx_instruct/train/config.py)")
+  p.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                 help="edit a config field, e.g. --override policy.width=128 (repeatable)")
+  p.add_argument("--data", help="dataset folder (same as --override data.path=DIR)")
+  p.add_argument("--run-dir", required=True, help="checkpoints, logs, feature cache; re-run the same command to resume")
+  p.add_argument("--devices", type=int, help="use the first N devices (default: all)")
+  p.add_argument("--val-episodes", type=int, default=0,
+                 help="closed-loop success on this many episodes per task at each checkpoint (0 = off); "
+                      "pair with --override best_metric=success --override best_mode=max")
+  p.set_defaults(func=_cmd_train)
+  p = sub.add_parser("eval", help="closed-loop success per task/variation with 95%% CIs (policy, expert, random)")
+  p.add_argument("--checkpoint", help="a training run dir")
+  p.add_argument("--step", default="latest", help="latest, best, or a step number")
+  p.add_argument("--tasks", help="comma-separated tasks (default: the checkpoint's training tasks)")
+  p.add_argument("--agents", default="policy,expert,random", help="any of policy, expert, random")
+  p.add_argument("--episodes", type=int, default=500)
+  p.add_argument("--batch", type=int, default=250, help="episodes per compiled chunk (a multiple of the devices)")
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--gif", type=int, default=0, help="write GIFs of this many episodes per task and agent")
+  p.add_argument("--out", help="results folder (default: RUN_DIR/eval-step<N>-seed<S>; never overwritten)")
+  p.add_argument("--devices", type=int, help="use the first N devices (default: all)")
+  p.set_defaults(func=_cmd_eval)
   p = sub.add_parser("demos", help="generate expert demonstrations into a dataset folder (resumable)")
   p.add_argument("--tasks", required=True, help="comma-separated task names, or 'all'")
   count = p.add_mutually_exclusive_group(required=True)

@@ -114,3 +114,26 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
                 "devices": [str(d) for d in mesh.devices.flat], "backend": jax.default_backend(), **(meta or {})}
     report_lib.write_report(out_dir, report, run_meta)
   return report
+
+
+def success_validator(tasks: list[str], episodes: int, image_size: int, cameras: tuple[str, ...], text_length: int,
+                      seed: int = 0, mesh: Mesh | None = None, log=print):
+  """A trainer validator: closed-loop success of the current params, {"success": mean over tasks, plus
+  "success/<task>"}. Each task's rollout compiles once, at the first checkpoint."""
+  config = ev.EvalConfig(episodes=episodes, batch=episodes, seed=seed)
+  evaluators: dict[str, ev.TaskEvaluator] = {}
+
+  def validate(step, model: BCModel, state) -> dict[str, float]:
+    agent_params = (state.params, state.frozen)
+    out = {}
+    for task in tasks:
+      if task not in evaluators:
+        env = env_lib.make(task, image_size=image_size, cameras=cameras)
+        evaluators[task] = ev.TaskEvaluator(env, ev.policy_agent(model, cameras), agent_params, config,
+                                            Tokenizer(length=text_length), mesh)
+      out[f"success/{task}"] = float(evaluators[task].run(agent_params)["success"].mean())
+    out["success"] = sum(out.values()) / len(tasks)
+    log(f"step {step}: closed-loop success " + ", ".join(f"{k} {v:.1%}" for k, v in out.items()))
+    return out
+
+  return validate

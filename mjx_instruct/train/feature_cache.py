@@ -102,29 +102,27 @@ def encode_source(encoder: StepEncoder, source: TaskSource) -> np.ndarray:
 
 def with_cached_features(model: BCModel, encoder_params: dict, source_lists: Sequence[Sequence[TaskSource]],
                          cache_dir: str | None, log=print) -> list[list[TaskSource]]:
-  """The same source lists with images replaced by features. Sources sharing one image array (the
-  train and validation splits of a task) are encoded once."""
+  """The same source lists with images replaced by features. Sources with the same content (the
+  train and validation splits of one task read the same arrays) are encoded once."""
   encoder = StepEncoder(model, encoder_params)
-  done: dict[int, np.ndarray] = {}
+  done: dict[str, np.ndarray] = {}
   out = []
   for sources in source_lists:
     converted = []
     for source in sources:
-      images = source.per_step["images"]
-      if id(images) not in done:
-        done[id(images)] = _load_or_encode(model, encoder_params, encoder, source, cache_dir, log)
-      converted.append(source.replace(per_step={"features": done[id(images)]}))
+      key = f"{source.name}-{cache_key(model, encoder_params, source)}"
+      if key not in done:
+        done[key] = _load_or_encode(encoder, source, key, cache_dir, log)
+      converted.append(source.replace(per_step={"features": done[key]}))
     out.append(converted)
   return out
 
 
-def _load_or_encode(model, encoder_params, encoder, source, cache_dir, log) -> np.ndarray:
-  path = None
-  if cache_dir:
-    path = os.path.join(cache_dir, f"{source.name}-{cache_key(model, encoder_params, source)}.npy")
-    if os.path.exists(path):
-      log(f"features: reusing {path}")
-      return np.load(path)
+def _load_or_encode(encoder: StepEncoder, source: TaskSource, key: str, cache_dir: str | None, log) -> np.ndarray:
+  path = os.path.join(cache_dir, f"{key}.npy") if cache_dir else None
+  if path and os.path.exists(path):
+    log(f"features: reusing {path}")
+    return np.load(path)
   features = encode_source(encoder, source)
   if path:
     os.makedirs(cache_dir, exist_ok=True)

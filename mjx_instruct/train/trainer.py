@@ -132,6 +132,11 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
   if config.keep_best > 0 and not validators and not demos.val:
     raise ValueError(f"keep_best > 0 needs validation metrics but the {config.data.val_split!r} split is empty; "
                      "make a dataset with validation episodes or override keep_best=0")
+  text_length = demos.train[0].tokens.shape[1]
+  if text_length != config.encoder.text_length:
+    raise ValueError(f"the dataset's instructions have {text_length} tokens but encoder.text_length="
+                     f"{config.encoder.text_length}; override encoder.text_length={text_length} (evaluation "
+                     "tokenizes with the same length)")
   model = BCModel.create(config, demos.image_size)
   optimizer = step_lib.make_optimizer(config.optim, config.steps)  # validates the schedule before anything is written
   check_run_dir(config, run_dir)

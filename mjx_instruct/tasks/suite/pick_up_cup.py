@@ -20,7 +20,7 @@ import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
-from mjx_instruct.sim.collision_groups import collision_attrs
+from mjx_instruct.sim.collision_groups import CONTYPE, collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks import colors, placement
 from mjx_instruct.tasks.base import Task, action, pad_plan, set_free_pose
@@ -32,8 +32,12 @@ CUP_TOP_RADIUS = 0.042     # outer radius of the rim (octagon apothem)
 CUP_BOTTOM_RADIUS = 0.026  # outer radius at the floor
 WALL_HALF_THICKNESS = 0.004
 FLOOR_HALF_THICKNESS = 0.004
+FLOOR_HALF = 0.013           # the floor is a 2.6 cm square
 GRIP_BELOW_RIM = 0.025     # TCP height below the rim when gripping a wall
 CUP_WALLS = 8
+# Most of a cup's mass sits in its floor: a low centre of mass keeps a cup nested in another
+# (resting on four floor corners) from slowly tipping over.
+WALL_MASS_SHARE = 0.2
 CUPS = ("target_cup", "distractor_cup")
 
 
@@ -43,10 +47,12 @@ def wall_radius(height):
   return CUP_BOTTOM_RADIUS - WALL_HALF_THICKNESS + taper * height
 
 
-def cup_xml(name: str, mass: float = 0.1) -> str:
+def cup_xml(name: str, mass: float = 0.1, walls_touch_cups: bool = True) -> str:
   """A free cup whose body frame sits on the axis at the base; geoms `{name}_wall{k}`, `{name}_floor`.
 
-  The grasp site `{name}_grasp` lies on the axis 1.5 cm below the rim: for a grasp on any wall,
+  The walls never touch the table; they touch the gripper, and other cups' floors unless
+  `walls_touch_cups` is False (then cups meet floor to floor only, fewer pairs compete in the
+  broad-phase cull). The grasp site `{name}_grasp` lies on the axis 1.5 cm below the rim: for a grasp on any wall,
   centred on the wall at GRIP_BELOW_RIM, it is wall_radius() away along the hand's closing axis.
   """
   tilt = np.arctan2(CUP_TOP_RADIUS - CUP_BOTTOM_RADIUS, CUP_HEIGHT)
@@ -54,6 +60,9 @@ def cup_xml(name: str, mass: float = 0.1) -> str:
   # Octagon side at the mid radius, with a little overlap so the corners stay closed.
   half_width = r_mid * np.tan(np.pi / CUP_WALLS) + 0.002
   half_length = 0.5 * CUP_HEIGHT / np.cos(tilt)
+  # Like articulated parts, the walls collide with the gripper and free objects (other cups'
+  # floors), or, with contype 0, only with what has the gripper's bit in its contype.
+  wall_attrs = collision_attrs("articulated") if walls_touch_cups else f'contype="0" conaffinity="{CONTYPE["gripper"]}"'
   walls = ""
   for k in range(CUP_WALLS):
     phi = 2 * np.pi * k / CUP_WALLS
@@ -61,19 +70,23 @@ def cup_xml(name: str, mass: float = 0.1) -> str:
     c1, s1, c2, s2 = np.cos(phi / 2), np.sin(phi / 2), np.cos(tilt / 2), np.sin(tilt / 2)
     quat = (c1 * c2, -s1 * s2, c1 * s2, s1 * c2)  # yaw(phi) * rot_y(tilt)
     pos = (r_mid * np.cos(phi), r_mid * np.sin(phi), CUP_HEIGHT / 2)
-    # The walls collide like articulated parts: with the gripper and free objects (other cups'
-    # floors), not with the table, which keeps the candidate pairs few.
     walls += (f'<geom name="{name}_wall{k}" type="box" size="{WALL_HALF_THICKNESS} {half_width:.5f} '
               f'{half_length:.5f}" pos="{pos[0]:.5f} {pos[1]:.5f} {pos[2]:.5f}" '
-              f'quat="{" ".join(f"{q:.6f}" for q in quat)}" mass="{mass / 10:.4f}" rgba="1 1 1 1" '
-              f'friction="1 0.01 0.001" {collision_attrs("articulated")}/>')
-  floor_half = CUP_BOTTOM_RADIUS - 2 * WALL_HALF_THICKNESS
+              f'quat="{" ".join(f"{q:.6f}" for q in quat)}" mass="{mass * WALL_MASS_SHARE / CUP_WALLS:.5f}" rgba="1 1 1 1" '
+              f'friction="1 0.01 0.001" {wall_attrs}/>')
   return (f'<body name="{name}" pos="0 0 {TABLE_Z}"><freejoint name="{name}"/>'
-          f'<geom name="{name}_floor" type="box" size="{floor_half} {floor_half} {FLOOR_HALF_THICKNESS}" '
-          f'pos="0 0 {FLOOR_HALF_THICKNESS}" mass="{mass / 5:.4f}" rgba="1 1 1 1" {collision_attrs("object")}/>'
+          f'<geom name="{name}_floor" type="box" size="{FLOOR_HALF} {FLOOR_HALF} {FLOOR_HALF_THICKNESS}" '
+          f'pos="0 0 {FLOOR_HALF_THICKNESS}" mass="{mass * (1 - WALL_MASS_SHARE):.4f}" rgba="1 1 1 1" {collision_attrs("object")}/>'
           f'{walls}'
           f'<site name="{name}_grasp" pos="0 0 {CUP_HEIGHT - 0.015}" size="0.005" rgba="0 0 0 0" group="4"/>'
           f'</body>')
+
+
+# A cup set into another stands on the other's floor, this much higher. The floor is small
+# enough that its corners pass the other cup's walls (walls never touch walls), so the walls of
+# nested cups overlap by about 7 mm; standing floor on floor, a nested cup is as stable as one on
+# the table (resting on its floor's corners against the tapered walls, it tips over).
+NEST_STEP = 2 * FLOOR_HALF_THICKNESS
 
 
 def cup_geom_names(name: str) -> tuple[str, ...]:

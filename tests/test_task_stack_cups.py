@@ -1,0 +1,31 @@
+import numpy as np
+import pytest
+
+from mjx_instruct.tasks.suite import pick_up_cup, stack_cups
+from task_harness import harness, task_tests
+
+
+def wrong_plan(env, state):
+  """Stack the other two cups into a cup of another colour instead of the named one."""
+  episode = state.info["episode"]
+  cups = episode.task.cups
+  return env.task.expert(episode.replace(task=episode.task.replace(cups=cups[np.array([1, 0, 2])])))
+
+
+test_expert, test_wrong_behaviour, test_instructions = task_tests("stack_cups", wrong_plan)
+
+
+@pytest.mark.xdist_group("stack_cups")
+def test_one_cup_nested_is_not_enough_and_stays_nested():
+  """Stop after the first cup: it stands on the base cup's floor, upright, and the task is not done."""
+  env, start, run = harness("stack_cups")
+  actions = np.array(start.info["expert_actions"])
+  actions[:, 5:] = actions[:, 4:5]
+  final = run(start, actions)
+  assert not np.any(np.asarray(final.info["success"]))
+  base, cup1 = (env.scene.body_id(c) for c in stack_cups.CUPS[:2])
+  offset = np.asarray(final.data.xpos[:, cup1] - final.data.xpos[:, base])
+  assert np.all(np.linalg.norm(offset[:, :2], axis=-1) < 0.005)
+  np.testing.assert_allclose(offset[:, 2], pick_up_cup.NEST_STEP, atol=0.002)
+  quat = np.asarray(final.data.xquat[:, cup1])
+  assert np.all(1 - 2 * (quat[:, 1] ** 2 + quat[:, 2] ** 2) > np.cos(np.radians(3)))

@@ -112,15 +112,15 @@ def _cmd_eval(args) -> int:
   unknown = set(agents) - {"policy", "expert", "random"}
   if unknown or not agents:
     raise ValueError(f"--agents takes a comma list of policy, expert, random; got {args.agents!r}")
-  specs, manifest, meta = {}, None, {}
+  manifest, meta = None, {}
   if "policy" in agents:
     if not args.checkpoint:
       raise ValueError("evaluating the policy needs --checkpoint RUN_DIR (or pass --agents expert,random)")
     trained = runner.load_trained(args.checkpoint, args.step, mesh)
-    specs["policy"], manifest = runner.policy_spec(trained), trained.manifest
+    specs, manifest = runner.policy_and_reference_specs(trained, tuple(agents)), trained.manifest
     meta = {"checkpoint": os.path.abspath(args.checkpoint), "step": trained.step}
-  references = runner.reference_specs()
-  specs.update({name: references[name] for name in agents if name != "policy"})
+  else:
+    specs = {name: spec for name, spec in runner.reference_specs().items() if name in agents}
   tasks = [t.strip() for t in args.tasks.split(",") if t.strip()] if args.tasks else list((manifest or {}).get("tasks", []))
   if not tasks:
     raise ValueError("no tasks: pass --tasks T1,T2 (defaults to the checkpoint's training tasks)")

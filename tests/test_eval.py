@@ -119,10 +119,11 @@ def test_policy_evaluator_end_to_end(tmp_path):
   trained = runner.load_trained(run_dir, "best")
   assert trained.step in (2, 4) and trained.model.encoder.trainable
   eval_config = ev.EvalConfig(episodes=4, batch=4, gif_episodes=1)
-  result = runner.evaluate_agents({"policy": runner.policy_spec(trained)}, [TASK], eval_config, trained.manifest,
-                                  out_dir=out_dir, log=lambda *a: None)
+  specs = runner.policy_and_reference_specs(trained, ("policy", "expert"))  # one compiled rollout for both
+  result = runner.evaluate_agents(specs, [TASK], eval_config, trained.manifest, out_dir=out_dir, log=lambda *a: None)
   summary = result["policy"][TASK]
   assert summary["episodes"] == 4 and 0.0 <= summary["success"] <= 1.0 and summary["mean_length"] >= 1
+  assert result["expert"][TASK]["success"] >= 0.75 and result["expert"][TASK]["mean_length"] < 2
   with open(os.path.join(out_dir, "results.json")) as f:
     assert json.load(f)["results"]["policy"][TASK]["episodes"] == 4
   assert "| reach_target | policy |" in open(os.path.join(out_dir, "results.md")).read()

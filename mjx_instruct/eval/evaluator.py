@@ -81,6 +81,24 @@ def scripted_agent() -> Agent:
 EXPERT_EPS, RANDOM_EPS = 0.0, 1.0
 
 
+def with_scripted(agent: Agent) -> Agent:
+  """`agent` that can also act as scripted_agent: params = (agent params, mode), mode float32 < 0 runs
+  `agent`, mode = eps in [0, 1] the noisy expert. The policy, the expert and a random policy then share
+  one compiled rollout per task (compiling costs more than the extra rendering and encoding)."""
+  scripted = scripted_agent()
+
+  def act(params, carry, state, tokens, padding, rng):
+    inner, mode = params
+    actions, carry = agent.act(inner, carry, state, tokens, padding, rng)
+    reference, _ = scripted.act(jnp.maximum(mode, 0.0), (), state, tokens, padding, rng)
+    return jnp.where(mode < 0, actions, reference), carry
+
+  return Agent(init=agent.init, act=act, needs_images=agent.needs_images)
+
+
+POLICY_MODE = -1.0
+
+
 @struct.dataclass
 class History:
   """Right-aligned rolling window of the last h steps (slot h-1 = current)."""
@@ -216,15 +234,20 @@ class TaskEvaluator:
     ids = np.arange(chunk * self.batch, (chunk + 1) * self.batch)
     return (ids % self.env.variation_count).astype(np.int32)
 
+  def run_chunk(self, params, chunk: int) -> tuple[dict, np.ndarray | None]:
+    """One chunk of `batch` episodes (episode ids chunk*batch ...): host results and frames (or None)."""
+    results, frames = self._compiled(params, self._key(chunk), self._variations(chunk))
+    return jax.device_get(results), None if frames is None else np.asarray(frames)
+
   def run(self, params) -> dict:
     episodes = self.config.episodes
     parts, frames = [], None
     t0 = time.perf_counter()
     for c in range(-(-episodes // self.batch)):
-      results, chunk_frames = self._compiled(params, self._key(c), self._variations(c))
-      parts.append(jax.device_get(results))
-      if c == 0 and self.record:
-        frames = np.asarray(chunk_frames)
+      results, chunk_frames = self.run_chunk(params, c)
+      parts.append(results)
+      if c == 0:
+        frames = chunk_frames
     run_s = time.perf_counter() - t0
     out = {k: np.concatenate([p[k] for p in parts])[:episodes] for k in parts[0]}
     return dict(out, frames=frames, run_s=run_s, compile_s=self.compile_s)

@@ -73,7 +73,7 @@ def run_pipeline(config: QuickstartConfig, log=print) -> dict:
   eval_dir = _new_folder(config.out, "eval")
   log(f"[3/3] closed-loop evaluation: {config.episodes} episodes per task of the policy (step {trained.step}), "
       f"the scripted expert and a random policy -> {eval_dir}")
-  specs = {"policy": runner.policy_spec(trained), **runner.reference_specs()}
+  specs = runner.policy_and_reference_specs(trained)
   report = runner.evaluate_agents(specs, list(config.tasks), ev.EvalConfig(episodes=config.episodes,
                                                                            batch=config.episodes, seed=config.seed),
                                   trained.manifest, out_dir=eval_dir, log=lambda m: log(f"      {m}"),

@@ -71,11 +71,21 @@ def policy_spec(trained: Trained) -> AgentSpec:
 
 
 def reference_specs() -> dict[str, AgentSpec]:
-  """The expert (sanity) and random (floor) agents; they share one compiled rollout per task."""
+  """The expert (sanity) and random (floor) agents, without rendering; they share one compiled rollout per task."""
   agent = ev.scripted_agent()
   cameras = env_lib.EnvConfig().cameras
   return {"expert": AgentSpec(agent, jnp.float32(ev.EXPERT_EPS), 32, cameras, 16),
           "random": AgentSpec(agent, jnp.float32(ev.RANDOM_EPS), 32, cameras, 16)}
+
+
+def policy_and_reference_specs(trained: Trained, names: tuple[str, ...] = ("policy", "expert", "random")
+                               ) -> dict[str, AgentSpec]:
+  """The policy, expert and random agents in the policy's envs, sharing one compiled rollout per task."""
+  policy = policy_spec(trained)
+  agent = ev.with_scripted(policy.agent)
+  modes = {"policy": ev.POLICY_MODE, "expert": ev.EXPERT_EPS, "random": ev.RANDOM_EPS}
+  return {name: dataclasses.replace(policy, agent=agent, params=(policy.params, jnp.float32(modes[name])))
+          for name in names}
 
 
 def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.EvalConfig, manifest: dict | None = None,

@@ -88,8 +88,7 @@ class TrainConfig:
   optim: OptimConfig = OptimConfig()
   data: DataConfig = DataConfig()
   log_every: int = 100
-  checkpoint_every: int = 5000
-  val_every: int = 5000
+  checkpoint_every: int = 5000       # validation (and closed-loop validators) run at each checkpoint
   keep_checkpoints: int = 2          # latest N kept ...
   keep_best: int = 1                 # ... plus the best N by best_metric
   best_metric: str = "val_loss"      # a key of the validation metrics; "success" when an evaluator is wired in
@@ -102,7 +101,7 @@ class TrainConfig:
       raise ValueError(f"compute_dtype must be 'float32' or 'bfloat16', got {self.compute_dtype!r}")
     if self.best_mode not in ("min", "max"):
       raise ValueError(f"best_mode must be 'min' or 'max', got {self.best_mode!r}")
-    for name in ("log_every", "checkpoint_every", "val_every"):
+    for name in ("log_every", "checkpoint_every"):
       if getattr(self, name) < 1:
         raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
 
@@ -188,14 +187,15 @@ def _film() -> TrainConfig:
 
 @register_config("quickstart")
 def _quickstart() -> TrainConfig:
-  """The 2-core-CPU default of `mjx-instruct quickstart` (see cli._cmd_quickstart for the measured choice)."""
-  encoder = EncoderConfig(features=FeatureConfig(model="tiny/8", pretrained=False), width=64, depth=2, heads=2,
-                          text_length=16)
+  """The 2-core-CPU default of `mjx-instruct quickstart` (eval/pipeline.py): a frozen, randomly initialised
+  tiny M3AE (patch 8 on 32 px images, 2 blocks of width 64) whose features are cached once, and a
+  2-block policy of width 64 with a 2-step context (the paper's 4 costs twice the steps' time on a
+  CPU for no measured gain on the 3-step open_drawer) trained for 6000 steps of 32 windows."""
+  encoder = EncoderConfig(features=FeatureConfig(model="tiny/8"), width=64, depth=2, heads=2, text_length=16)
   return TrainConfig(
-      name="quickstart", steps=1500, global_batch=32, jitter=JitterConfig(0.0, 0.0, 0.0),
-      policy=PolicyConfig(width=64, depth=2, heads=2), encoder=encoder,
-      optim=OptimConfig(learning_rate=1e-3, warmup_steps=100),
-      log_every=50, checkpoint_every=500, val_every=500)
+      name="quickstart", steps=6000, global_batch=32, policy=PolicyConfig(context=2, width=64, depth=2, heads=2),
+      encoder=encoder, optim=OptimConfig(learning_rate=1e-3, warmup_steps=200),
+      log_every=100, checkpoint_every=2000)
 
 
 @register_config("debug")
@@ -204,7 +204,7 @@ def _debug() -> TrainConfig:
   encoder = EncoderConfig(features=FeatureConfig(model="tiny/16"), width=32, depth=2, heads=2, text_length=16)
   return TrainConfig(
       name="debug", steps=20, global_batch=8, policy=PolicyConfig(width=32, depth=1, heads=2, context=2),
-      encoder=encoder, optim=OptimConfig(warmup_steps=2), log_every=5, checkpoint_every=10, val_every=10)
+      encoder=encoder, optim=OptimConfig(warmup_steps=2), log_every=5, checkpoint_every=10)
 
 
 def _with_features(config: TrainConfig, **features: Any) -> TrainConfig:

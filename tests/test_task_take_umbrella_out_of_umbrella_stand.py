@@ -20,5 +20,6 @@ def test_a_short_lift_leaves_the_umbrella_in_the_stand():
   actions[:, 2:, 2] -= umbrella.LIFT - 0.04
   final = run(start, actions)
   assert not np.any(np.asarray(final.info["success"]))
-  tip = np.asarray(final.data.site_xpos[:, env.scene.site_id("umbrella_tip"), 2] - start.data.site_xpos[:, env.scene.site_id("umbrella_tip"), 2])
-  np.testing.assert_allclose(tip, 0.04, atol=0.01)  # held and raised 4 cm, still upright in the stand
+  tip = env.scene.site_id("umbrella_tip")
+  rise = np.asarray(final.data.site_xpos[:, tip, 2] - start.data.site_xpos[:, tip, 2])
+  np.testing.assert_allclose(rise, 0.04, atol=0.01)  # held and raised 4 cm, still upright in the stand

@@ -83,7 +83,8 @@ class StackCups(Task):
   def evaluate(self, d, episode):
     base = d.xpos[self._bodies[0]]
     offset = d.xpos[self._bodies[1:]] - base
-    nested = (jnp.linalg.norm(offset[:, :2], axis=-1) < REGION_RADIUS) & (offset[:, 2] >= 0) & (offset[:, 2] <= REGION_HEIGHT)
+    nested = ((jnp.linalg.norm(offset[:, :2], axis=-1) < REGION_RADIUS)
+              & (offset[:, 2] >= 0) & (offset[:, 2] <= REGION_HEIGHT))
     return jnp.all(nested) & (self.attached_body(d) < 0), episode
 
   def expert(self, episode):

@@ -62,9 +62,9 @@ def safe_xml() -> str:
   steel = 'rgba="0.35 0.37 0.4 1"'
   dx, dy, dz = SAFE_HALF
   t = 0.005
-  walls = [((t, dy, dz), (dx - t, 0, dz)), ((dx, t, dz), (0, dy - t, dz)), ((dx, t, dz), (0, -dy + t, dz)),
-           ((dx, dy, t), (0, 0, 2 * dz - t))]
+  walls = [((t, dy, dz), (dx - t, 0, dz)), ((dx, t, dz), (0, dy - t, dz)), ((dx, t, dz), (0, -dy + t, dz))]
   geoms = "".join(f'<geom type="box" size="{a} {b} {c}" pos="{x} {y} {z}" {steel} {vis}/>' for (a, b, c), (x, y, z) in walls)
+  geoms += f'<geom type="box" size="{dx} {dy} {t}" pos="0 0 {2 * dz - t}" {steel} {shelf_attrs()}/>'  # holds put_money's stack
   floor = SHELF_TOPS[0] / 2
   geoms += f'<geom type="box" size="{dx} {dy - 2 * t} {floor}" pos="0 0 {floor}" {steel} {shelf_attrs()}/>'
   geoms += "".join(f'<geom type="box" size="{dx - 2 * t} {dy - 2 * t} 0.005" pos="0 0 {h - 0.005}" '
@@ -95,7 +95,7 @@ class SafeState:
   place: jax.Array        # (3,) placement area centre on the table
 
 
-def place_safe(scene, rng, init, side_of_area=None):
+def place_safe(scene, rng, init):
   """Puts the safe facing the robot (random spot, yaw +-MAX_YAW) and its door on the side away from the
   placement area, which lies beside the safe towards the workspace centre line.
 
@@ -107,7 +107,7 @@ def place_safe(scene, rng, init, side_of_area=None):
   yaw = facing + jax.random.uniform(rng_yaw, (), minval=-MAX_YAW, maxval=MAX_YAW)
   quat = transforms.yaw_quat(yaw)
   safe = jnp.append(xy, TABLE_Z)
-  side = jnp.where(xy[1] > 0, -1.0, 1.0) if side_of_area is None else side_of_area
+  side = jnp.where(xy[1] > 0, -1.0, 1.0)
   to_world = lambda p: safe + transforms.quat_rotate(quat, p)
   dx, dy, _ = SAFE_HALF
   place = to_world(jnp.array([-dx - 0.06, 0.0, 0.0]) + side * jnp.array([0.0, dy + 0.14, 0.0]))
@@ -131,6 +131,12 @@ def money_grasp(center, yaw):
   from its front end to its back end."""
   along = jnp.array([jnp.cos(yaw), jnp.sin(yaw), 0.0])
   return center - (MONEY_HALF[0] - GRASP_FROM_FRONT) * along, along
+
+
+def radial_from_base(point):
+  """Horizontal unit vector from the arm's base towards `point` (3,)."""
+  radial = (point - jnp.asarray(ROBOT_BASE)).at[2].set(0.0)
+  return radial / jnp.linalg.norm(radial)
 
 
 @register
@@ -199,8 +205,8 @@ class TakeMoneyOutSafe(Task):
     # comfortable yaw; a stack yawed 18 degrees, pulled out low and near the base, is out of reach
     # otherwise) at the same pitch, so the stack stays level. Over the area the stack's centre, ahead of
     # the grasp point, goes over the area's centre.
-    pulled_quat = fixtures.pitched_quat(_radial(pulled), PITCH)
-    drop_dir = _radial(place)
+    pulled_quat = fixtures.pitched_quat(radial_from_base(pulled), PITCH)
+    drop_dir = radial_from_base(place)
     drop = place + jnp.array([0.0, 0.0, MONEY_HALF[2] + PLACE_DROP]) - (MONEY_HALF[0] - GRASP_FROM_FRONT) * drop_dir
     drop_quat = fixtures.pitched_quat(drop_dir, PITCH)
     above = jnp.array([0.0, 0.0, 0.06])
@@ -208,8 +214,3 @@ class TakeMoneyOutSafe(Task):
                      action(pulled, 0.0, quat=pulled_quat), action(drop + above, 0.0, quat=drop_quat),
                      action(drop, 1.0, quat=drop_quat)], self.max_steps)
 
-
-def _radial(point):
-  """Horizontal unit vector from the arm's base towards `point` (3,)."""
-  radial = (point - jnp.asarray(ROBOT_BASE)).at[2].set(0.0)
-  return radial / jnp.linalg.norm(radial)

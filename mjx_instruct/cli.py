@@ -10,20 +10,22 @@ import mjx_instruct  # noqa: F401  (sets the XLA CPU flag before jax loads)
 def _cmd_tasks(args) -> int:
   from mjx_instruct.tasks import registry
   available = set(registry.available_tasks())
-  groups = [args.group] if args.group else list(registry.GROUPS)
+  lists = {**registry.GROUPS, "Ablation": registry.ABLATION_TASKS}
+  groups = [args.group] if args.group else list(lists)
   for group in groups:
-    if group not in registry.GROUPS:
-      print(f"unknown group {group!r}; groups: {', '.join(registry.GROUPS)}", file=sys.stderr)
+    if group not in lists:
+      print(f"unknown group {group!r}; groups: {', '.join(lists)}", file=sys.stderr)
       return 2
     print(f"{group}:")
-    for name in registry.GROUPS[group]:
+    for name in lists[group]:
       if name in available:
         task = registry.make_task(name)
         print(f"  {name:36s} {task.variation_count:4d} variations, <= {task.max_steps:2d} macro steps: "
               f"\"{task.instructions(0)[0]}\"")
       else:
         print(f"  {name:36s} (not implemented yet)")
-  print(f"\n{len(available)} of {len(registry.PAPER_TASKS)} paper tasks implemented.")
+  print(f"\n{len(available & set(registry.PAPER_TASKS))} of {len(registry.PAPER_TASKS)} paper tasks and "
+        f"{len(available & set(registry.ABLATION_TASKS))} of {len(registry.ABLATION_TASKS)} ablation tasks implemented.")
   return 0
 
 
@@ -195,7 +197,7 @@ def main(argv=None) -> int:
   parser = argparse.ArgumentParser(prog="mjx-instruct", description=__doc__)
   sub = parser.add_subparsers(dest="command", required=True)
   p = sub.add_parser("tasks", help="list tasks, groups, variation counts and example instructions")
-  p.add_argument("--group", help="only this group, e.g. Precision")
+  p.add_argument("--group", help="only this group, e.g. Precision, or Ablation (the 14 multi-variation tasks)")
   p.set_defaults(func=_cmd_tasks)
   p = sub.add_parser("render", help="render an expert episode: a PNG per camera and an animated GIF")
   p.add_argument("--task", required=True)

@@ -28,6 +28,11 @@ GROUPS: dict[str, tuple[str, ...]] = {
 }
 # push_buttons sits in two groups in the paper's table, so 75 entries name 74 tasks.
 PAPER_TASKS = tuple(dict.fromkeys(t for group in GROUPS.values() for t in group))
+# The 14 multi-variation tasks of the paper's ablations (encoder scaling, fusion, history, feature selection);
+# five of them are not among the 74.
+ABLATION_TASKS = ("stack_wine", "open_drawer", "meat_off_grill", "put_item_in_drawer", "turn_tap",
+                  "put_groceries_in_cupboard", "place_shape_in_shape_sorter", "light_bulb_in", "close_jar",
+                  "stack_blocks", "put_money_in_safe", "insert_onto_square_peg", "stack_cups", "place_cups")
 
 _REGISTRY: dict[str, type[Task]] = {}
 
@@ -54,7 +59,7 @@ def available_tasks() -> tuple[str, ...]:
 def make_task(name: str) -> Task:
   _load_builtin_tasks()
   if name not in _REGISTRY:
-    planned = " (it is one of the paper's 74 tasks, not implemented yet)" if name in PAPER_TASKS else ""
+    planned = " (it is one of the paper's tasks, not implemented yet)" if name in PAPER_TASKS + ABLATION_TASKS else ""
     raise ValueError(f"unknown task {name!r}{planned}; available: {', '.join(sorted(_REGISTRY))}")
   return _REGISTRY[name]()
 

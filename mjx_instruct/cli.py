@@ -146,7 +146,7 @@ def _cmd_demos(args) -> int:
                                            splits.parse_heldout(args.holdout_paraphrases))
   config = demos.DemoConfig(tasks=tasks, per_variation=args.per_variation, per_task=args.per_task,
                             image_size=args.size, batch=args.batch, seed=args.seed, depth=args.depth,
-                            max_attempts=args.max_attempts, splits=split_config)
+                            max_attempts=args.max_attempts, splits=split_config, instructions=args.instructions)
   total = sum(demos.task_metadata(config, t, i)["episodes_requested"] for i, t in enumerate(tasks))
   t0 = time.perf_counter()
   with tqdm.tqdm(total=total, unit="demo", desc="demos", dynamic_ncols=True) as bar:
@@ -255,6 +255,8 @@ def main(argv=None) -> int:
   p.add_argument("--holdout-paraphrases", action="append", metavar="TASK:IDS",
                  help="paraphrase indices for the unseen_paraphrase split, e.g. push_buttons:2 (repeatable)")
   p.add_argument("--max-attempts", type=int, default=50, help="rollout batches per chunk before giving up")
+  p.add_argument("--instructions", default="default", choices=("default", "tuned_short", "tuned_long"),
+                 help="instruction templates: RLBench's, or the paper's step-by-step tuned ones")
   p.set_defaults(func=_cmd_demos)
   p = sub.add_parser("pretrain", help="pretrain the M3AE encoder on rendered image-caption pairs (resumable)")
   p.add_argument("--out", required=True, help="run directory (re-run the same command to resume)")

@@ -36,6 +36,7 @@ from mjx_instruct.data.tokenizer import DEFAULT_LENGTH, Tokenizer
 from mjx_instruct.sim.scene import DEFAULT_CAMERAS
 from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.tasks import registry
+from mjx_instruct.tasks.base import INSTRUCTION_STYLES
 
 CAMERAS = DEFAULT_CAMERAS  # (wrist, left_shoulder, right_shoulder): the K axis of every image array
 PER_STEP = ("rgb", "proprio", "gripper_pose", "actions")  # + "depth" with DemoConfig.depth
@@ -57,6 +58,7 @@ class DemoConfig:
   token_length: int = DEFAULT_LENGTH
   max_attempts: int = 50  # rollout batches per chunk before giving up on a task's expert
   splits: splits_lib.SplitConfig = splits_lib.SplitConfig()
+  instructions: str = "default"  # or "tuned_short" / "tuned_long" (tasks.base.INSTRUCTION_STYLES)
 
   def __post_init__(self):
     if not self.tasks:
@@ -68,6 +70,8 @@ class DemoConfig:
     count = self.per_variation if self.per_variation is not None else self.per_task
     if count < 1:
       raise ValueError(f"the number of demos must be >= 1, got {count}")
+    if self.instructions not in INSTRUCTION_STYLES:
+      raise ValueError(f"unknown instruction style {self.instructions!r}; choose from {', '.join(INSTRUCTION_STYLES)}")
     for name, value in (("image_size", self.image_size), ("batch", self.batch), ("max_attempts", self.max_attempts)):
       if value < 1:
         raise ValueError(f"{name} must be >= 1, got {value}")
@@ -76,6 +80,8 @@ class DemoConfig:
     """The manifest's config; max_attempts is left out (it bounds retries, it does not change what is written)."""
     out = dataclasses.asdict(self)
     del out["max_attempts"]
+    if self.instructions == "default":  # datasets written before styles existed keep matching their manifests
+      del out["instructions"]
     out.update(tasks=list(self.tasks), cameras=list(CAMERAS), splits=self.splits.to_json())
     return out
 
@@ -230,8 +236,8 @@ def task_metadata(config: DemoConfig, task: str, task_id: int) -> dict:
           "step_arrays": list(PER_STEP) + (["depth"] if config.depth else [])}
 
 
-def _instruction_table(env: env_lib.TaskEnv) -> list[list[str]]:
-  return [list(env.task.instructions(v)) for v in range(env.variation_count)]
+def _instruction_table(env: env_lib.TaskEnv, style: str) -> list[list[str]]:
+  return [list(env.task.instructions_in_style(v, style)) for v in range(env.variation_count)]
 
 
 @dataclasses.dataclass
@@ -269,7 +275,7 @@ def generate(config: DemoConfig, out: str | os.PathLike, progress: Callable[[str
 def _generate_task(writer: store.DatasetWriter, config: DemoConfig, task: str, meta: dict, tokenizer: Tokenizer,
                    progress, rollout_factory) -> TaskSummary:
   env, _, slots = _task_plan(config, task)
-  texts = _instruction_table(env)
+  texts = _instruction_table(env, config.instructions)
   width = max(len(t) for row in texts for t in row)
   done = writer.completed_chunks(task)
   result, rollout = TaskSummary(), None

@@ -98,6 +98,9 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
     for name in ("results.json", "results.md"):
       if os.path.exists(os.path.join(out_dir, name)):
         raise ValueError(f"{os.path.join(out_dir, name)} already exists; pass a new --out folder")
+  # Policies are evaluated on the instruction templates their demonstrations used.
+  style = (manifest or {}).get("dataset_config", {}).get("instructions", "default")
+  env_options = {"instructions": style, **(env_options or {})}
   report: dict[str, dict[str, dict]] = {name: {} for name in specs}
   for task in tasks:
     evaluators: dict[int, ev.TaskEvaluator] = {}
@@ -105,7 +108,7 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
       render = spec.agent.needs_images or config.gif_episodes > 0
       if id(spec.agent) not in evaluators:
         env = env_lib.make(task, image_size=spec.image_size, cameras=spec.cameras, render=render,
-                           **(env_options or {}))
+                           **env_options)
         evaluators[id(spec.agent)] = ev.TaskEvaluator(env, spec.agent, spec.params, config,
                                                       Tokenizer(length=spec.text_length), mesh)
       evaluator = evaluators[id(spec.agent)]

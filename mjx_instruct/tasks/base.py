@@ -41,6 +41,10 @@ class Episode:
   task: Any              # the task's own pytree (targets, latches, ...)
 
 
+INSTRUCTION_STYLES = ("default", "tuned_short", "tuned_long")
+TUNED_INSTRUCTION_TASKS = ("push_buttons", "stack_blocks")
+
+
 class Task(abc.ABC):
   name: ClassVar[str]
   variation_count: ClassVar[int]
@@ -55,6 +59,16 @@ class Task(abc.ABC):
   @abc.abstractmethod
   def instructions(self, variation: int) -> tuple[str, ...]:
     """Paraphrases of the instruction for `variation` (a Python int)."""
+
+  def tuned_instructions(self, variation: int, style: str) -> tuple[str, ...]:
+    """The paper's step-by-step "tuned_short" / "tuned_long" instructions (its Table 4), where a task has them."""
+    raise ValueError(f"task {self.name!r} has no {style!r} instructions; use instructions='default' "
+                     f"(tuned ones exist for {', '.join(TUNED_INSTRUCTION_TASKS)})")
+
+  def instructions_in_style(self, variation: int, style: str) -> tuple[str, ...]:
+    if style not in INSTRUCTION_STYLES:
+      raise ValueError(f"unknown instruction style {style!r}; choose from {', '.join(INSTRUCTION_STYLES)}")
+    return self.instructions(variation) if style == "default" else self.tuned_instructions(variation, style)
 
   def setup(self, scene: Scene) -> None:
     self.scene = scene

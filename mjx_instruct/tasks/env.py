@@ -46,6 +46,7 @@ class EnvConfig:
   depth: bool = False
   renderer_backend: str = "jax"  # or "warp" where warp-lang is installed
   shadows: bool = True
+  instructions: str = "default"  # or "tuned_short" / "tuned_long": the paper's step-by-step templates
   controller: controller_lib.ControllerConfig = controller_lib.ControllerConfig()
 
 
@@ -61,7 +62,7 @@ class TaskEnv:
     self.renderer = (Renderer.create(self.scene.mj_model, config.cameras, config.image_size, config.image_size,
                                      backend=config.renderer_backend, shadows=config.shadows)
                      if config.render else None)
-    counts = [len(self.task.instructions(v)) for v in range(self.task.variation_count)]
+    counts = [len(self.instructions(v)) for v in range(self.task.variation_count)]
     self.paraphrase_counts = np.asarray(counts, np.int32)
 
   @property
@@ -80,9 +81,12 @@ class TaskEnv:
   def action_size(self) -> int:
     return ACTION_SIZE
 
+  def instructions(self, variation: int) -> tuple[str, ...]:
+    """The paraphrases of `variation` in this env's instruction style."""
+    return self.task.instructions_in_style(self.task.check_variation(variation), self.config.instructions)
+
   def instruction(self, variation: int, paraphrase: int) -> str:
-    texts = self.task.instructions(self.task.check_variation(variation))
-    return texts[int(paraphrase)]
+    return self.instructions(variation)[int(paraphrase)]
 
   # -- Brax / Playground interface -------------------------------------------------------
 

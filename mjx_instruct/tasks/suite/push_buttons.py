@@ -79,6 +79,25 @@ class PushButtons(Task):
     base = f"push down the button with the {names[0]} base" + "".join(f", then the {c} one" for c in names[1:])
     return push, press, base
 
+  def tuned_instructions(self, variation, style):
+    """The paper's Table 4 templates, in two wordings (the gripper / the robot's gripper)."""
+    names = self.colour_names(variation)
+    if style == "tuned_short":
+      def text(gripper):
+        out = f"move {gripper} close to the {names[0]} button, then push the {names[0]} button"
+        for k, c in enumerate(names[1:], start=1):
+          lead = "finally" if k == len(names) - 1 else "after that"
+          out += f", {lead}, move {gripper} close to the {c} button to push the {c} button"
+        return out
+    else:
+      def text(gripper):
+        out = f"move {gripper} closer to {names[0]} button, then push {names[0]} button down"
+        for prev, c in zip(names, names[1:]):
+          out += (f", after pushing {prev} button, pull {gripper} up and move {gripper} closer to {c} button, "
+                  f"then push {c} button down")
+        return out
+    return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
+
   def sample(self, rng, variation, init):
     rng_xy, rng_yaw, rng_col = jax.random.split(rng, 3)
     xy = placement.sample_separated(rng_xy, NUM_BUTTONS, SPAWN_LOW, SPAWN_HIGH, 0.14)

@@ -62,6 +62,16 @@ class StackBlocks(Task):
             f"pick up and set down {n} {c} blocks on top of each other", f"build a tall tower out of {n} {c} cubes",
             f"arrange {n} {c} blocks in a vertical stack on the table top", f"set {n} {c} cubes on top of each other")
 
+  def tuned_instructions(self, variation, style):
+    """The paper's Table 4 templates, for cubes and for blocks."""
+    colour, size = self._split(self.check_variation(variation))
+    c, n = colors.COLOR_NAMES[colour], STACK_SIZES[size]
+    def text(item):
+      more = f", then move the white gripper to pick another {c} {item} and place it onto the {c} {item} stack"
+      return (f"choose a {c} {item} as the stack base, then pick another {c} {item} and place it onto the {c} {item} "
+              f"stack{more if style == 'tuned_long' else ''}, repeat until the stack has {n} {c} {item}s")
+    return text("cube"), text("block")
+
   def sample(self, rng, variation, init):
     rng_xy, rng_yaw, rng_col = jax.random.split(rng, 3)
     colour, size = self._split(variation)

@@ -1,0 +1,42 @@
+"""The paper's tuned instruction templates: selectable per env and per dataset, step by step, complete."""
+
+import pytest
+
+from mjx_instruct.data import demos
+from mjx_instruct.tasks import env as env_lib
+from mjx_instruct.tasks import registry
+from mjx_instruct.tasks.base import TUNED_INSTRUCTION_TASKS
+
+
+@pytest.mark.parametrize("name", TUNED_INSTRUCTION_TASKS)
+def test_tuned_instructions_are_longer_and_name_every_step(name):
+  task = registry.make_task(name)
+  for v in range(task.variation_count):
+    default = task.instructions_in_style(v, "default")
+    short, long = (task.instructions_in_style(v, s) for s in ("tuned_short", "tuned_long"))
+    assert len(short) >= 2 and len(set(short)) == len(short) and len(set(long)) == len(long)
+    mean = lambda texts: sum(map(len, texts)) / len(texts)
+    assert mean(short) > mean(default) and mean(long) > mean(short)
+    assert all("{" not in t for t in short + long)
+
+
+def test_push_buttons_tuned_text_follows_the_colour_order():
+  task = registry.make_task("push_buttons")
+  v = task.variation_count - 1
+  names = task.colour_names(v)
+  text = task.instructions_in_style(v, "tuned_long")[0]
+  positions = [text.index(f"closer to {c} button") for c in names]
+  assert positions == sorted(positions) and len(names) == 3
+
+
+def test_env_and_dataset_config_select_the_style():
+  env = env_lib.make("push_buttons", render=False, instructions="tuned_short")
+  assert env.instruction(4, 1) == env.task.tuned_instructions(4, "tuned_short")[1]
+  assert list(env.paraphrase_counts) == [2] * env.variation_count
+  with pytest.raises(ValueError, match="no 'tuned_long' instructions; use instructions='default'"):
+    env_lib.make("reach_target", render=False, instructions="tuned_long")
+  with pytest.raises(ValueError, match="unknown instruction style 'tuned'"):
+    demos.DemoConfig(tasks=("push_buttons",), per_task=1, instructions="tuned")
+  assert "instructions" not in demos.DemoConfig(tasks=("push_buttons",), per_task=1).to_json()
+  assert demos.DemoConfig(tasks=("push_buttons",), per_task=1, instructions="tuned_long").to_json()[
+      "instructions"] == "tuned_long"

@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 
 import jax
 import numpy as np
@@ -163,6 +164,17 @@ def test_resume_after_kill_equals_uninterrupted(uninterrupted, tmp_path):
   resumed = trainer.train(_config(), run_dir, _demos(), progress=False, log=lambda *a: None)
   assert resumed.resumed_from in (4, 8) and resumed.step == 12
   for a, b in zip(_params(resumed.state), _params(uninterrupted.state)):
+    np.testing.assert_array_equal(a, b)
+
+
+def test_deadline_stops_in_stages_that_end_like_one_run(uninterrupted, tmp_path):
+  run_dir, quiet = str(tmp_path / "staged"), dict(progress=False, log=lambda *a: None)
+  first = trainer.train(_config(), run_dir, _demos(), deadline=time.monotonic(), **quiet)
+  assert not first.complete and first.step == 1
+  assert 1 in ckpt.make_manager(run_dir, read_only=True).all_steps()
+  second = trainer.train(_config(), run_dir, _demos(), **quiet)
+  assert second.complete and second.resumed_from == 1 and second.step == 12
+  for a, b in zip(_params(second.state), _params(uninterrupted.state)):
     np.testing.assert_array_equal(a, b)
 
 

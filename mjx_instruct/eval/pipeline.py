@@ -57,7 +57,8 @@ def run_pipeline(config: QuickstartConfig, log=print) -> dict:
   log(f"[1/3] expert demonstrations: {config.per_variation} per variation of {', '.join(config.tasks)}, "
       f"{config.image_size} px -> {train_config.data.path}")
   for task, row in demos_lib.generate(demo_config, train_config.data.path).items():
-    log(f"      {task}: {row.demos} demos ({row.new_demos} new, expert success {row.success_rate:.0%})")
+    log(f"      {task}: {row.demos} demos ({row.new_demos} new, expert success {row.success_rate:.0%}, "
+        f"compile {row.compile_seconds:.0f} s)")
   seconds["demos"] = time.perf_counter() - t0
 
   t0 = time.perf_counter()

@@ -70,6 +70,8 @@ def process_rows(global_batch: int, mesh: Mesh) -> slice:
 def global_batch_array(local: dict, global_batch: int, mesh: Mesh) -> dict:
   """Host-local numpy rows (process_rows of the global batch) -> global jax arrays sharded over "data"."""
   sharding = batch_sharding(mesh)
+  if jax.process_count() == 1:  # one batched transfer; the per-array path below costs ~1 ms an array
+    return jax.device_put({k: np.asarray(v) for k, v in local.items()}, sharding)
   def put(x):
     x = np.asarray(x)
     return jax.make_array_from_process_local_data(sharding, x, (global_batch,) + x.shape[1:])

@@ -29,6 +29,13 @@ from mjx_instruct.train.config import OptimConfig, TrainConfig
 from mjx_instruct.train.model import BCModel
 
 
+def step_inputs(batch: dict) -> dict:
+  """The keys a train/eval step reads (the loader's bookkeeping ids stay on the host)."""
+  keys = ["proprio", "prev_actions", "actions", "step_mask"]
+  keys += ["features"] if "features" in batch else ["images", "tokens", "padding_mask"]
+  return {k: batch[k] for k in keys}
+
+
 @struct.dataclass
 class TrainState:
   step: jax.Array      # int32 (): optimiser steps taken

@@ -83,6 +83,7 @@ class TrainResult:
   model: BCModel
   history: list[dict]
   resumed_from: int | None
+  complete: bool = True  # False when a deadline stopped the run early (re-run to continue)
 
 
 def check_run_dir(config: config_lib.TrainConfig, run_dir: str) -> None:
@@ -115,15 +116,18 @@ def _validate(eval_step, state, val_data: WindowSampler | None, batch: int, mesh
     return {}
   totals = None
   for local in val_data.sequential_batches(batch):
-    sums = jax.device_get(eval_step(state, parallel.global_batch_array(local, batch, mesh)))
+    sums = jax.device_get(eval_step(state, parallel.global_batch_array(step_lib.step_inputs(local), batch, mesh)))
     totals = sums if totals is None else {k: totals[k] + sums[k] for k in totals}
   return step_lib.finish_validation({k: float(v) for k, v in totals.items()})
 
 
 def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *, mesh: Mesh | None = None,
           validators: Sequence[Validator] = (), progress: bool = True, log=print,
-          on_step: Callable[[int, step_lib.TrainState], None] | None = None) -> TrainResult:
-  """Trains (or resumes) to config.steps. on_step(step, state) runs after every step (tests kill there)."""
+          on_step: Callable[[int, step_lib.TrainState], None] | None = None,
+          deadline: float | None = None) -> TrainResult:
+  """Trains (or resumes) to config.steps. on_step(step, state) runs after every step (tests kill there).
+  deadline: a time.monotonic() value; once passed, the run checkpoints and returns with complete=False
+  (experiments run in bounded stages)."""
   mesh = mesh or parallel.make_mesh()
   parallel.check_divisible(config.global_batch, mesh)
   if len(demos.cameras) != config.policy.num_cameras:
@@ -176,7 +180,7 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
   window_start, window_time = start, time.perf_counter()
   try:
     for step in range(start, config.steps):
-      batch = parallel.global_batch_array(data.batch(step, rows), config.global_batch, mesh)
+      batch = parallel.global_batch_array(step_lib.step_inputs(data.batch(step, rows)), config.global_batch, mesh)
       state, metrics = train_step(state, batch)
       done = step + 1
       bar.update(1)
@@ -193,7 +197,8 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
         bar.set_postfix(loss=f"{host['loss']:.4f}", pos_err=f"{host['position_error']:.3f}")
         if metrics_log:
           metrics_log.write(done, "train", host)
-      if done % config.checkpoint_every == 0 or done == config.steps:
+      out_of_time = deadline is not None and time.monotonic() >= deadline and done < config.steps
+      if done % config.checkpoint_every == 0 or done == config.steps or out_of_time:
         val = _validate(eval_step, state, val_data, config.global_batch, mesh)
         for validator in validators:
           val.update(validator(done, model, state))
@@ -206,10 +211,14 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
             metrics_log.write(done, "val", val)
           log(f"step {done}: " + ", ".join(f"{k} {v:.4g}" for k, v in sorted(val.items())))
         ckpt.save(manager, done, state, config, manifest, val or None)
+      if out_of_time:
+        log(f"deadline reached at step {done} of {config.steps}; re-run to continue")
+        break
   finally:
     bar.close()
     manager.wait_until_finished()
     manager.close()
     if metrics_log:
       metrics_log.close()
-  return TrainResult(run_dir, int(jax.device_get(state.step)), state, model, history, resumed_from)
+  final_step = int(jax.device_get(state.step))
+  return TrainResult(run_dir, final_step, state, model, history, resumed_from, complete=final_step >= config.steps)

@@ -226,3 +226,17 @@ def test_bad_inputs_give_clear_errors(tmp_path):
     trainer.train(_config("optim.warmup_steps=50"), str(tmp_path / "b"), demos, progress=False)
   with pytest.raises(ValueError, match="data.path"):
     trainer.open_demonstrations(config_lib.DataConfig())
+
+
+def test_bert_rl_text_tower_starts_from_the_shipped_minilm_weights():
+  from mjx_instruct.data.tokenizer import default_model_dir
+  from mjx_instruct.models import weights
+  from mjx_instruct.train.model import BCModel
+  config = config_lib.apply_overrides(config_lib.get_config("bert_rl"), [
+      "encoder.features.model=tiny/16", "encoder.width=32", "encoder.depth=1", "encoder.heads=2",
+      "encoder.text_length=16", "policy.width=32", "policy.depth=1", "policy.heads=2"])
+  trainable, frozen = BCModel.create(config, 32).initial_params(jax.random.key(0))
+  _, minilm = weights.load_bert_safetensors(default_model_dir() / "model.safetensors")
+  assert "vision" in trainable["encoder"] and "bert" not in trainable["encoder"]
+  for a, b in zip(jax.tree.leaves(frozen["encoder"]["bert"]), jax.tree.leaves(minilm)):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

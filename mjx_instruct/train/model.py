@@ -65,19 +65,30 @@ class BCModel:
     return self.encoder.component_trainable(name)
 
   def init(self, rng: jax.Array, encoder_params: dict | None = None) -> tuple[dict, dict]:
-    """-> (trainable, frozen). encoder_params (e.g. pretrained) replace the random encoder init."""
+    """-> (trainable, frozen). encoder_params (e.g. pretrained components) replace those of the random init."""
     rng_encoder, rng_policy = jax.random.split(rng)
-    if encoder_params is None:
-      encoder_params = self.encoder.init(rng_encoder, self.image_size, self.config.encoder.text_length)
+    encoder_params = {**self.encoder.init(rng_encoder, self.image_size, self.config.encoder.text_length),
+                      **(encoder_params or {})}
     policy = policy_lib.init_policy(rng_policy, self.config.policy, self.feature_dim)
     learn = {k: v for k, v in encoder_params.items() if self.component_trainable(k)}
     fixed = {k: v for k, v in encoder_params.items() if not self.component_trainable(k)}
     return {"policy": policy, "encoder": learn}, {"encoder": fixed}
 
+  def pretrained_components(self) -> dict:
+    """Encoder components loaded from files (host side): encoder.checkpoint's, plus, for BERT-RL, the shipped
+    MiniLM-L6 weights as its text tower unless the checkpoint brings one."""
+    cfg = self.config.encoder
+    loaded = dict(load_encoder_params(cfg.checkpoint)) if cfg.checkpoint else {}
+    if cfg.features.encoder == "bert" and cfg.features.pretrained and "bert" not in loaded:
+      from mjx_instruct.data.tokenizer import default_model_dir
+      from mjx_instruct.models import weights
+      _, loaded["bert"] = weights.load_bert_safetensors(default_model_dir() / "model.safetensors",
+                                                        self.encoder.bert_config)
+    return loaded
+
   def initial_params(self, rng: jax.Array) -> tuple[dict, dict]:
-    """init() with the configured encoder checkpoint, if any (host side: loads files)."""
-    loaded = load_encoder_params(self.config.encoder.checkpoint) if self.config.encoder.checkpoint else None
-    return jax.jit(self.init)(rng, loaded)
+    """init() with the pretrained components."""
+    return jax.jit(self.init)(rng, self.pretrained_components())
 
   @staticmethod
   def encoder_params(trainable: dict, frozen: dict) -> dict:

@@ -12,6 +12,8 @@ angle the hand's pose is its grasp pose rotated about the hinge (`arc_actions`),
 has to fight the hinge. Closing experts push the panel with a closed hand along the same kind of arc.
 """
 
+import abc
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -19,8 +21,9 @@ from flax import struct
 
 from mjx_instruct.sim import transforms
 from mjx_instruct.sim.collision_groups import collision_attrs
-from mjx_instruct.sim.scene import ROBOT_BASE
-from mjx_instruct.tasks.base import action
+from mjx_instruct.sim.scene import ROBOT_BASE, TABLE_Z, Graspable, SceneObjects
+from mjx_instruct.tasks import fixtures
+from mjx_instruct.tasks.base import Task, action, pad_plan, place_body
 
 
 def _fmt(values) -> str:
@@ -101,11 +104,119 @@ def arc_actions(frame: HingeFrame, pos, quat, angles, open_fraction: float) -> l
   return [action(swing_point(frame, pos, a), open_fraction, quat=swing_quat(frame, quat, a)) for a in angles]
 
 
-def facing_pose(rng, low, high, max_yaw: float, z: float):
+def facing_pose(rng, low, high, max_yaw: float, z: float, yaw_offset: float = 0.0):
   """A fixture pose: xy uniform in the box [low, high], turned to face the arm's base (its -x side
-  towards the robot) and jittered by up to +-max_yaw. Returns (pos (3,), quat (4,), yaw ())."""
+  towards the robot), then by `yaw_offset` and a jitter of up to +-max_yaw. Returns (pos (3,), quat (4,), yaw ())."""
   rng_xy, rng_yaw = jax.random.split(rng)
   xy = jax.random.uniform(rng_xy, (2,), minval=jnp.asarray(low, jnp.float32), maxval=jnp.asarray(high, jnp.float32))
   facing = jnp.arctan2(xy[1] - ROBOT_BASE[1], xy[0] - ROBOT_BASE[0])
-  yaw = facing + jax.random.uniform(rng_yaw, (), minval=-max_yaw, maxval=max_yaw)
+  yaw = facing + yaw_offset + jax.random.uniform(rng_yaw, (), minval=-max_yaw, maxval=max_yaw)
   return jnp.append(xy, z), transforms.yaw_quat(yaw), yaw
+
+
+DOWN = np.array([0.0, 0.0, -1.0], np.float32)
+
+
+def grasp_and_swing(frame: HingeFrame, grasp, closing, arc, pregrasp: float = 0.08) -> list[jax.Array]:
+  """Top-down grasp of a handle at `grasp` (3,) with the fingers closing along `closing` (3,), then the hand
+  carried round the hinge through the turns `arc` (rad, from the grasp), still closed.
+
+  For a vertical hinge the arc only yaws the hand, the arm's easiest motion; pick `closing` so that the
+  yaw runs from joint 7's far end towards its middle (a pitched grasp sends the wrist through its limits).
+  """
+  quat = fixtures.hand_quat(jnp.asarray(DOWN), closing)
+  steps = [action(grasp + jnp.array([0.0, 0.0, pregrasp]), 1.0, quat=quat), action(grasp, 0.0, quat=quat)]
+  return steps + arc_actions(frame, grasp, quat, jnp.asarray(arc), 0.0)
+
+
+def push_around(frame: HingeFrame, touch, quat, start, angles, via=(), lead: float = np.radians(5.0)) -> list[jax.Array]:
+  """A closed hand that pushes a panel round its hinge.
+
+  touch (3,), quat (4,): the TCP pose touching the panel's face with the panel shut (angle 0);
+  start: the panel's angle now; angles: the panel angles to push it through. The hand first visits the
+  `via` points (each (3,), given for the shut panel and turned with it to `start`, e.g. a point above the
+  panel, or round its free edge), then comes to `touch` turned `lead` radians ahead of the panel's face,
+  closing its fingers on the way, and follows the face.
+  """
+  here = lambda point, angle: action(swing_point(frame, point, angle), 0.0, quat=swing_quat(frame, quat, angle))
+  steps = [here(point, start) for point in via] + [here(touch, start + lead)]
+  return steps + [here(touch, angle) for angle in angles]
+
+
+@struct.dataclass
+class DoorState:
+  fixture_pos: jax.Array     # (3,) the appliance's base centre
+  fixture_quat: jax.Array    # (4,) its orientation, x into it
+  hinge: HingeFrame          # the door's hinge line, world frame
+  handle: jax.Array          # (3,) the handle's grasp point with the door shut, world frame
+
+
+class SideDoorTask(Task):
+  """Shared parts of the appliance tasks whose door hangs on a vertical hinge at a front edge (microwave,
+  fridge): the appliance faces the robot, the door's handle is grasped top-down and carried round the
+  hinge (opening), or a closed hand pushes the door's outer face round (closing).
+
+  Subclasses set FIXTURE (the appliance's body), DOOR (the door's body and hinge; its handle site is
+  `{DOOR}_handle`), PIVOT / AXIS (the hinge in the appliance frame; positive angles swing the door's free
+  edge towards the robot), GRASP (the handle's grasp point, appliance frame, door shut), CLOSING (the
+  finger closing direction of the grasp, appliance frame), SPAWN_LOW / SPAWN_HIGH / MAX_YAW (and
+  optionally YAW_OFFSET, START_ANGLE, GRASPED), and `fixture_xml()`.
+  """
+  FIXTURE: str
+  DOOR: str
+  PIVOT: np.ndarray
+  AXIS: np.ndarray
+  GRASP: np.ndarray
+  CLOSING: np.ndarray
+  SPAWN_LOW: tuple
+  SPAWN_HIGH: tuple
+  MAX_YAW: float
+  YAW_OFFSET = 0.0    # the appliance turns this far (rad) from facing the robot, +-MAX_YAW
+  START_ANGLE = 0.0   # the door's angle at reset (rad)
+  GRASPED = True      # closing tasks push: no weld, fewer constraints
+
+  @abc.abstractmethod
+  def fixture_xml(self) -> str:
+    """MJCF of the appliance body FIXTURE with its door body DOOR."""
+
+  def objects(self):
+    graspables = (Graspable(self.DOOR, f"{self.DOOR}_handle"),) if self.GRASPED else ()
+    return SceneObjects(worldbody=self.fixture_xml(), graspables=graspables)
+
+  def setup(self, scene):
+    super().setup(scene)
+    self._door = scene.joint_qpos(self.DOOR)
+
+  def sample(self, rng, variation, init):
+    pos, quat, _ = facing_pose(rng, self.SPAWN_LOW, self.SPAWN_HIGH, self.MAX_YAW, TABLE_Z, self.YAW_OFFSET)
+    handle = pos + transforms.quat_rotate(quat, jnp.asarray(self.GRASP, jnp.float32))
+    episode = place_body(init, self.scene.body_id(self.FIXTURE), pos, quat)
+    episode = episode.replace(qpos=episode.qpos.at[self._door].set(self.START_ANGLE))
+    return episode.replace(task=DoorState(fixture_pos=pos, fixture_quat=quat,
+                                          hinge=hinge_frame(pos, quat, self.PIVOT, self.AXIS), handle=handle))
+
+  def door_angle(self, d):
+    return d.qpos[self._door]
+
+  def to_world(self, episode, local):
+    s = episode.task
+    return s.fixture_pos + transforms.quat_rotate(s.fixture_quat, jnp.asarray(local, jnp.float32))
+
+  def pull_plan(self, episode, arc, pregrasp: float = 0.08):
+    """Grasp the handle from above, then carry it round the hinge through the door angles `arc` (rad)."""
+    s = episode.task
+    closing = transforms.quat_rotate(s.fixture_quat, jnp.asarray(self.CLOSING, jnp.float32))
+    return pad_plan(grasp_and_swing(s.hinge, s.handle, closing, arc, pregrasp), self.max_steps)
+
+  def push_plan(self, episode, touch, angles, via=(), lead: float = np.radians(5.0)):
+    """A closed top-down hand pushes the door from START_ANGLE through the door angles `angles` (rad).
+
+    touch (3,): the TCP touching the shut door's outer face; via: points to pass first (`push_around`);
+    all in the appliance frame, for the shut door. The fingers close along CLOSING, so the hand's thin
+    side meets the face.
+    """
+    s = episode.task
+    quat = fixtures.hand_quat(jnp.asarray(DOWN), transforms.quat_rotate(s.fixture_quat, jnp.asarray(self.CLOSING)))
+    steps = push_around(s.hinge, self.to_world(episode, touch), quat, self.START_ANGLE, angles,
+                        [self.to_world(episode, v) for v in via], lead)
+    return pad_plan(steps, self.max_steps)

@@ -64,8 +64,32 @@ def test_resumed_pretraining_equals_uninterrupted_and_config_is_guarded(tmp_path
   _, b = pretrain_lib.load_encoder(str(tmp_path / "staged"))
   jax.tree.map(lambda x, y: np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6), a, b)
   assert whole["probe"] == staged["probe"]
+  check_policy_encoder_starts_from(str(tmp_path / "whole"))
   assert set(whole["probe"]) == {"pretrained", "random_init", "chance"}
   with pytest.raises(ValueError, match="different config"):
     pretrain_lib.pretrain_encoder(dataclasses.replace(TINY, steps=5), str(tmp_path / "whole"))
   with pytest.raises(ValueError, match="not a finished pretraining run"):
     pretrain_lib.load_encoder(str(tmp_path / "missing"))
+
+
+
+def check_policy_encoder_starts_from(run_dir):
+  from mjx_instruct.train import config as config_lib
+  from mjx_instruct.train.model import BCModel
+  pretrain, loaded = pretrain_lib.load_encoder(run_dir)
+  assert list(loaded) == [pretrain.objective]
+  config = config_lib.apply_overrides(config_lib.get_config("debug"),
+                                      pretrain.encoder_overrides() + [f"encoder.checkpoint={run_dir}"])
+  _, frozen = BCModel.create(config, pretrain.image_size).initial_params(jax.random.key(1))
+  for a, b in zip(jax.tree.leaves(frozen["encoder"]), jax.tree.leaves(loaded)):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_clip_rl_encoder_pretrains_on_the_same_pairs_and_loads_into_the_policy(tmp_path):
+  out = str(tmp_path / "clip")
+  summary = pretrain_lib.pretrain_encoder(dataclasses.replace(TINY, objective="clip", steps=2), out,
+                                          log=lambda *_: None)
+  assert set(summary["probe"]) == {"pretrained", "random_init", "chance"}
+  check_policy_encoder_starts_from(out)
+  with pytest.raises(ValueError, match="unknown objective"):
+    pretrain_lib.PretrainConfig(objective="mae")

@@ -56,11 +56,21 @@ class CLIPConfig:
 
 
 def clip_config(name: str = "B/16", **overrides) -> CLIPConfig:
-  """"B/16", "B/32", "L/16", ...: the image tower matches the M3AE size of the same name."""
+  """"B/16", "B/32", "L/16", ...: the image tower matches the M3AE size of the same name.
+
+  The M3AE-style overrides width/depth/heads size both towers (and the embedding) alike, so a shrunken
+  CLIP-RL matches a shrunken InstructRL encoder; decoder_* overrides (an M3AE's) are ignored.
+  """
   size, patch = m3ae_lib.parse_model_name(name)
   width, depth, heads = m3ae_lib.SIZES[size]
   text_width, text_depth, text_heads, embed = TEXT_SIZES[size]
   config = CLIPConfig(width, depth, heads, patch, text_width, text_depth, text_heads, embed)
+  for shared, towers in (("width", ("image_width", "text_width", "embed_dim")), ("depth", ("image_depth", "text_depth")),
+                         ("heads", ("image_heads", "text_heads"))):
+    if shared in overrides:
+      value = overrides.pop(shared)
+      overrides.update({t: value for t in towers})
+  overrides = {k: v for k, v in overrides.items() if not k.startswith("decoder_")}
   return dataclasses.replace(config, **overrides)
 
 

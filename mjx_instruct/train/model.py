@@ -29,8 +29,7 @@ def load_encoder_params(path: str) -> dict:
   from mjx_instruct.train import pretrain_encoder
   path = os.path.abspath(path)
   if os.path.exists(os.path.join(path, pretrain_encoder.CONFIG_FILE)):
-    _, params = pretrain_encoder.load_encoder(path)
-    return params if "m3ae" in params else {"m3ae": params}
+    return pretrain_encoder.load_encoder(path)[1]
   if not os.path.isdir(path):
     raise ValueError(f"encoder.checkpoint {path!r} does not exist; point it at an encoder pretraining run "
                      "or an Orbax pytree of encoder parameters, or leave it empty for random init")

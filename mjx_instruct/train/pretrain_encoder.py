@@ -2,6 +2,7 @@
 
     run = pretrain_encoder(PretrainConfig(steps=2000), "runs/m3ae_tiny")   # resumable
     config, encoder_params = load_encoder("runs/m3ae_tiny")                  # -> FeatureEncoder {"m3ae": ...}
+    PretrainConfig(objective="clip")                                         # CLIP-RL's encoder, same data
 
 Data: `CaptionScene` renders `scenes` random scenes from every policy camera; each image is paired
 with its scene's caption, and the text-only term reads the instruction corpus of all tasks plus the
@@ -29,11 +30,13 @@ from tqdm import tqdm
 
 from mjx_instruct.data import captions as captions_lib
 from mjx_instruct.data.tokenizer import Tokenizer
+from mjx_instruct.models import clip as clip_lib
 from mjx_instruct.models import m3ae as m3ae_lib
 from mjx_instruct.models import pretrain as pretrain_lib
 from mjx_instruct.models import probe as probe_lib
 
 CONFIG_FILE = "pretrain_config.json"
+OBJECTIVES = ("m3ae", "clip")
 ENCODER_DIR = "encoder"
 
 
@@ -42,6 +45,7 @@ class PretrainConfig:
   """Defaults: a small M3AE that pretrains on a 2-core CPU in minutes. Paper scale: model="B/16",
   width/depth/heads None (the named size), image_size=128+, scenes in the 100k, steps in the 100k."""
 
+  objective: str = "m3ae"   # or "clip": CLIP-RL's dual encoder, contrastive on the same pairs
   model: str = "tiny/8"
   width: int | None = 128   # None: the named size's own width/depth/heads
   depth: int | None = 4
@@ -61,10 +65,29 @@ class PretrainConfig:
   checkpoint_every: int = 250
   probe_scenes: int = 600  # held-out scenes for the probe (2/3 fit, 1/3 test)
 
+  def __post_init__(self):
+    if self.objective not in OBJECTIVES:
+      raise ValueError(f"unknown objective {self.objective!r}; choose from {', '.join(OBJECTIVES)}")
+
+  def _sized(self) -> dict:
+    return {k: v for k, v in (("width", self.width), ("depth", self.depth), ("heads", self.heads)) if v is not None}
+
   def m3ae_config(self) -> m3ae_lib.M3AEConfig:
-    sized = {k: v for k, v in (("width", self.width), ("depth", self.depth), ("heads", self.heads)) if v is not None}
     return m3ae_lib.m3ae_config(self.model, decoder_width=self.decoder_width, decoder_depth=self.decoder_depth,
-                                decoder_heads=self.decoder_heads, **sized)
+                                decoder_heads=self.decoder_heads, **self._sized())
+
+  def clip_config(self) -> clip_lib.CLIPConfig:
+    return clip_lib.clip_config(self.model, **self._sized())
+
+  @property
+  def patch_size(self) -> int:
+    return (self.clip_config() if self.objective == "clip" else self.m3ae_config()).patch_size
+
+  def encoder_overrides(self) -> list[str]:
+    """TrainConfig overrides that give the policy's encoder this run's architecture and weights."""
+    out = [f"encoder.features.model={self.model}", f"encoder.features.encoder={self.objective}",
+           f"encoder.text_length={self.text_length}"]
+    return out + [f"encoder.{k}={v}" for k, v in self._sized().items()]
 
 
 def _check_run_dir(config: PretrainConfig, out_dir: str) -> None:
@@ -112,18 +135,19 @@ def batch_at(data: CaptionData, config: PretrainConfig, step: int) -> dict:
                                  (data.text_tokens[texts], data.text_padding[texts]))
 
 
-def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | None = None, log=print) -> dict | None:
+def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | None = None, log=print,
+                     deadline: float | None = None) -> dict | None:
   """Trains (or resumes) and probes; returns the summary also written to `out_dir/summary.json`.
 
   stop_after: end this call after that many steps in total (checkpointed), for runs in stages;
-  returns None then, and the same call without it finishes the run.
+  deadline: a time.monotonic() value after which the call checkpoints and ends the same way.
+  Either returns None then, and the same call without them finishes the run.
   """
   _check_run_dir(config, out_dir)
-  m3ae_config = config.m3ae_config()
   if not 0 <= config.warmup_steps < config.steps:
     raise ValueError(f"warmup_steps ({config.warmup_steps}) must be smaller than steps ({config.steps})")
-  if config.image_size % m3ae_config.patch_size:
-    raise ValueError(f"image_size {config.image_size} is not a multiple of the patch size {m3ae_config.patch_size}")
+  if config.image_size % config.patch_size:
+    raise ValueError(f"image_size {config.image_size} is not a multiple of the patch size {config.patch_size}")
   tokenizer = Tokenizer(length=config.text_length)
   scene = captions_lib.CaptionScene(captions_lib.CaptionSceneConfig(image_size=config.image_size))
   t0 = time.perf_counter()
@@ -131,7 +155,8 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
   log(f"rendered {config.scenes} scenes x {len(scene.config.cameras)} cameras in {time.perf_counter() - t0:.1f} s; "
       f"{len(data.text_tokens)} text-only sentences")
 
-  objective = pretrain_lib.m3ae_objective(m3ae_config)
+  objective = (pretrain_lib.clip_objective(config.clip_config()) if config.objective == "clip"
+               else pretrain_lib.m3ae_objective(config.m3ae_config()))
   optimizer = pretrain_lib.make_optimizer(pretrain_lib.OptimizerConfig(
       learning_rate=config.learning_rate, warmup_steps=config.warmup_steps, total_steps=config.steps,
       clip_grad_norm=1.0))
@@ -158,11 +183,15 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
       host = {k: float(v) for k, v in jax.device_get(metrics).items()}
       if host["all_finite"] < 1.0:
         raise FloatingPointError(f"non-finite loss or gradient at step {done}: {host}")
-      bar.set_postfix(loss=f"{host['loss']:.3f}", image=f"{host['image_loss']:.3f}", text=f"{host['text_loss']:.3f}")
+      bar.set_postfix({k: f"{v:.3f}" for k, v in host.items() if k.endswith("loss")})
       with open(history_path, "a") as f:
         f.write(json.dumps(dict(host, step=done)) + "\n")
-    if done % config.checkpoint_every == 0 or done == end:
+    out_of_time = deadline is not None and time.monotonic() >= deadline and done < end
+    if done % config.checkpoint_every == 0 or done == end or out_of_time:
       manager.save(done, args=ocp.args.StandardSave({"params": params, "opt_state": opt_state}))
+    if out_of_time:
+      end = done
+      break
   manager.wait_until_finished()
   manager.close()
   if end < config.steps:
@@ -170,18 +199,24 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
     return None
 
   encoder_dir = os.path.abspath(os.path.join(out_dir, ENCODER_DIR))
+  encoder_params = _encoder_part(config, params)
   if not os.path.exists(encoder_dir):
-    ocp.StandardCheckpointer().save(encoder_dir, params["encoder"])
+    ocp.StandardCheckpointer().save(encoder_dir, encoder_params)
     ocp.StandardCheckpointer().wait_until_finished()
-  accuracies = probe(config, params["encoder"], scene)
+  accuracies = probe(config, encoder_params, scene)
   summary = {"steps": config.steps, "probe": accuracies, "config": dataclasses.asdict(config)}
   with open(os.path.join(out_dir, "summary.json"), "w") as f:
     json.dump(summary, f, indent=2)
   return summary
 
 
-def load_encoder(run_dir: str) -> tuple[m3ae_lib.M3AEConfig, dict]:
-  """(M3AEConfig, encoder params) of a finished pretraining run."""
+def _encoder_part(config: PretrainConfig, params: dict) -> dict:
+  """What the policy's encoder reuses: the M3AE without its decoders, or the whole CLIP."""
+  return params if config.objective == "clip" else params["encoder"]
+
+
+def load_encoder(run_dir: str) -> tuple[PretrainConfig, dict]:
+  """(PretrainConfig, encoder components {"m3ae": ...} or {"clip": ...}) of a finished pretraining run."""
   path = os.path.join(run_dir, CONFIG_FILE)
   encoder_dir = os.path.abspath(os.path.join(run_dir, ENCODER_DIR))
   if not os.path.exists(path) or not os.path.isdir(encoder_dir):
@@ -189,20 +224,27 @@ def load_encoder(run_dir: str) -> tuple[m3ae_lib.M3AEConfig, dict]:
                      f"run `mjx-instruct pretrain --out {run_dir}` first")
   with open(path) as f:
     config = PretrainConfig(**json.load(f))
-  m3ae_config = config.m3ae_config()
-  abstract = jax.eval_shape(lambda: m3ae_lib.init_m3ae_encoder(jax.random.PRNGKey(0), m3ae_config,
-                                                               config.image_size, config.text_length))
-  return m3ae_config, ocp.StandardCheckpointer().restore(encoder_dir, abstract)
+  abstract = jax.eval_shape(lambda: _random_encoder(config, jax.random.PRNGKey(0)))
+  name = "clip" if config.objective == "clip" else "m3ae"
+  return config, {name: ocp.StandardCheckpointer().restore(encoder_dir, abstract)}
+
+
+def _random_encoder(config: PretrainConfig, rng: jax.Array) -> dict:
+  if config.objective == "clip":
+    return clip_lib.init_clip(rng, config.clip_config(), config.image_size, config.text_length)
+  return m3ae_lib.init_m3ae_encoder(rng, config.m3ae_config(), config.image_size, config.text_length)
 
 
 def probe(config: PretrainConfig, encoder_params: dict, scene: captions_lib.CaptionScene) -> dict:
   """Held-out linear-probe accuracy per property, pretrained vs random init, on image-only features
   of single-object scenes seen from the left shoulder (the encoder never sees the caption here)."""
-  m3ae_config = config.m3ae_config()
   layouts, images = scene.render_batch(jax.random.PRNGKey(config.seed + 1_000_003), config.probe_scenes, max_count=1)
   labels = captions_lib.probe_labels(layouts)
-  encode = jax.jit(lambda p, x: m3ae_lib.encode_multiscale(p, x, None, None, config=m3ae_config))
-  random_params = m3ae_lib.init_m3ae_encoder(jax.random.PRNGKey(config.seed + 7), m3ae_config, config.image_size)
+  if config.objective == "clip":
+    encode = jax.jit(lambda p, x: clip_lib.encode_multiscale(p, x, None, None, config=config.clip_config()))
+  else:
+    encode = jax.jit(lambda p, x: m3ae_lib.encode_multiscale(p, x, None, None, config=config.m3ae_config()))
+  random_params = _random_encoder(config, jax.random.PRNGKey(config.seed + 7))
   views = images[:, 1]  # left_shoulder: sees the whole table
   split = 2 * len(views) // 3
   results = {}

@@ -1,0 +1,515 @@
+"""What every experiment script shares: methods, scales, cells, bounded resumable stages, and reports.
+
+An experiment is a list of cells. A cell is one trained policy (a method, its training tasks, its
+demonstrations, extra settings, a seed) and the tasks it is evaluated on. `run` walks the cells in
+order through four stages, each resumable:
+
+    demos     out/cache/demos/<hash>       shared by every cell (and experiment) asking for the same demos
+    encoder   out/cache/encoders/<hash>    M3AE (InstructRL) or CLIP (CLIP-RL) pretraining on caption scenes
+    train     out/<exp>/cells/<cell>/run   behaviour cloning (Orbax checkpoints)
+    eval      out/<exp>/cells/<cell>/eval  closed-loop success per task -> result.json
+
+and stops cleanly once its time budget is spent (exit status 3): running the same command again
+continues where it stopped. Once every cell has its result, `report` writes results.json, a
+markdown table (beside the paper's numbers) into experiments/RESULTS.md and a PNG figure.
+
+Scales: "smoke" (tests, CPU, seconds of training), "gpu" (what we run on one GPU: small images and
+encoders, stated in every table header) and "paper" (the paper's sizes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+import mjx_instruct  # noqa: F401  (sets the XLA CPU flag before jax loads)
+import jax
+
+from mjx_instruct.data import demos as demos_lib
+from mjx_instruct.data import splits as splits_lib
+from mjx_instruct.eval import evaluator as ev
+from mjx_instruct.eval import runner
+from mjx_instruct.eval import stats
+from mjx_instruct.tasks import registry
+from mjx_instruct.train import config as config_lib
+from mjx_instruct.train import pretrain_encoder as pretrain_lib
+from mjx_instruct.train import trainer
+
+RESULTS_MD = os.path.join(os.path.dirname(os.path.abspath(__file__)), "RESULTS.md")
+OUT_OF_TIME = 3  # exit status: budget spent, re-run to continue
+
+
+# ----------------------------------------------------------------------------------------------------
+# Methods and scales
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+  """A row of the paper's tables: a named training config, overrides, and the encoder it pretrains."""
+  config: str
+  overrides: tuple[str, ...] = ()
+  pretrain: str = ""   # "", "m3ae" or "clip": which pretrained encoder the policy starts from
+
+
+METHODS = {
+    "InstructRL": Method("paper", pretrain="m3ae"),
+    "InstructRL w/o inst": Method("no_instruction", pretrain="m3ae"),
+    "CLIP-RL": Method("clip_rl", pretrain="clip"),
+    "CLIP-RL w/o inst": Method("clip_rl", ("encoder.features.use_instruction=false",), pretrain="clip"),
+    "BERT-RL": Method("bert_rl"),
+    "From scratch": Method("scratch"),
+    "Concat": Method("concat", pretrain="m3ae"),
+    "FiLM": Method("film", pretrain="m3ae"),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Scale:
+  """The sizes compute forces on us; `describe()` goes into every table header."""
+  name: str
+  image_size: int
+  demos_per_task: int          # the paper: 100 per task
+  train_steps: int
+  batch: int
+  episodes: int                # evaluation episodes per task (the paper: 500)
+  encoder: str                 # M3AE/CLIP size name, e.g. "tiny/8" or "B/16"
+  encoder_width: int | None    # None keeps the named size
+  encoder_depth: int | None
+  encoder_heads: int | None
+  pretrain_steps: int
+  pretrain_scenes: int
+  policy: tuple[str, ...] = ()  # policy overrides (width, depth, ...)
+  text_length: int = 64
+  demo_batch: int = 64
+  eval_batch: int = 100
+  smoke_tasks: tuple[str, ...] = ()  # replaces every experiment's tasks (CPU tests)
+  max_cells: int = 0                 # > 0: run only the first cells; the others are built and checked (CPU tests)
+  encoder_sizes: tuple[str, ...] = ("B/32", "B/16", "L/16", "H/16")  # the encoder-scaling sweep
+
+  def describe(self) -> str:
+    size = self.encoder + (f" (width {self.encoder_width}, depth {self.encoder_depth})" if self.encoder_width else "")
+    return (f"scale `{self.name}`: {self.image_size} px, {self.demos_per_task} demos/task, {self.train_steps} steps "
+            f"x batch {self.batch}, encoder {size} pretrained {self.pretrain_steps} steps on {self.pretrain_scenes} "
+            f"scenes, {self.episodes} eval episodes/task")
+
+  def pretrain_config(self, objective: str, model: str | None = None, text_length: int | None = None
+                      ) -> pretrain_lib.PretrainConfig:
+    named = model is not None and model != self.encoder  # encoder-size sweeps use the named sizes
+    return pretrain_lib.PretrainConfig(
+        objective=objective, model=model or self.encoder, width=None if named else self.encoder_width,
+        depth=None if named else self.encoder_depth, heads=None if named else self.encoder_heads,
+        image_size=self.image_size, text_length=text_length or self.text_length, scenes=self.pretrain_scenes,
+        steps=self.pretrain_steps, warmup_steps=min(100, self.pretrain_steps // 10),
+        checkpoint_every=max(1, min(1000, self.pretrain_steps)), batch_size=min(64, self.pretrain_scenes),
+        probe_scenes=max(30, min(600, self.pretrain_scenes)))
+
+
+SCALES = {
+    "smoke": Scale("smoke", image_size=16, demos_per_task=6, train_steps=4, batch=4, episodes=4, encoder="tiny/8",
+                   encoder_width=16, encoder_depth=2, encoder_heads=2, pretrain_steps=2, pretrain_scenes=8,
+                   policy=("policy.width=16", "policy.depth=1", "policy.heads=2"), text_length=64, demo_batch=6,
+                   eval_batch=4, smoke_tasks=("reach_target",), max_cells=1, encoder_sizes=("tiny/8", "tiny/16")),
+    "gpu": Scale("gpu", image_size=64, demos_per_task=100, train_steps=5000, batch=128, episodes=100,
+                 encoder="tiny/8", encoder_width=192, encoder_depth=6, encoder_heads=3, pretrain_steps=3000,
+                 pretrain_scenes=4096, policy=("policy.width=256", "policy.depth=4", "policy.heads=4"),
+                 demo_batch=256, eval_batch=100, encoder_sizes=("tiny/16", "tiny/8", "small/8", "base/8")),
+    "paper": Scale("paper", image_size=128, demos_per_task=100, train_steps=100_000, batch=512, episodes=500,
+                   encoder="B/16", encoder_width=None, encoder_depth=None, encoder_heads=None,
+                   pretrain_steps=100_000, pretrain_scenes=100_000, demo_batch=256, eval_batch=250),
+}
+
+
+# ----------------------------------------------------------------------------------------------------
+# Cells
+
+
+@dataclasses.dataclass(frozen=True)
+class Demos:
+  """Which demonstrations a cell trains on; equal specs share one dataset."""
+  tasks: tuple[str, ...]
+  per_variation: int | None = None   # neither: the scale's demos per task, spread over variations
+  per_task: int | None = None
+  instructions: str = "default"
+  heldout_variations: tuple[tuple[str, tuple[int, ...]], ...] = ()
+  text_length: int | None = None     # None: the scale's (long tuned instructions need more)
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+  key: str                      # unique folder name within the experiment
+  row: str                      # table row
+  column: str                   # table column
+  method: str                   # a METHODS key
+  train_tasks: tuple[str, ...]
+  eval_tasks: tuple[str, ...]
+  demos: Demos
+  overrides: tuple[str, ...] = ()
+  encoder_model: str | None = None  # the encoder-size sweep: a named size instead of the scale's
+  seed: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+  name: str                     # also the RESULTS.md section and the output folder
+  title: str
+  cells: Callable[[Scale, tuple[int, ...]], list[Cell]]
+  table: Callable[[list[dict]], tuple[list[str], dict[str, dict[str, "Pooled"]]]] = None  # default: cell_table
+  paper: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)  # row -> column -> success %
+  paper_note: str = ""
+  figure: str = "bars"          # "bars" (rows as bar groups) or "lines" (columns as x)
+  tasks: tuple[str, ...] = ()   # every task the paper's version uses (those not implemented are reported)
+
+
+def tasks_or_smoke(scale: Scale, tasks: Sequence[str]) -> tuple[str, ...]:
+  """The experiment's tasks that are implemented (all of them at scale "smoke": its smoke tasks)."""
+  if scale.smoke_tasks:
+    return scale.smoke_tasks
+  available = set(registry.available_tasks())
+  return tuple(t for t in tasks if t in available)
+
+
+def missing_tasks(tasks: Sequence[str]) -> list[str]:
+  available = set(registry.available_tasks())
+  return [t for t in tasks if t not in available]
+
+
+def slug(text: str) -> str:
+  """A folder name for a cell key ("CLIP-RL w/o inst" -> "CLIP-RL_w_o_inst")."""
+  return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)
+
+
+def _digest(*parts) -> str:
+  return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+# ----------------------------------------------------------------------------------------------------
+# Stages
+
+
+class OutOfTime(Exception):
+  pass
+
+
+@dataclasses.dataclass
+class Context:
+  out: str                      # the experiment's folder
+  cache: str                    # demos and encoders shared between experiments
+  scale: Scale
+  deadline: float
+  log: Callable[[str], None] = print
+
+  def check_time(self, what: str):
+    if time.monotonic() >= self.deadline:
+      raise OutOfTime(f"time budget spent before {what}")
+
+
+def demos_stage(ctx: Context, spec: Demos) -> str:
+  scale = ctx.scale
+  per_variation, per_task = spec.per_variation, spec.per_task
+  if per_variation is None and per_task is None:
+    per_task = scale.demos_per_task
+  if scale.smoke_tasks:  # a handful of demos whatever the experiment asks for
+    per_variation, per_task = (1, None) if per_variation else (None, scale.demos_per_task)
+  config = demos_lib.DemoConfig(
+      tasks=spec.tasks, per_variation=per_variation, per_task=per_task, image_size=scale.image_size,
+      batch=scale.demo_batch, seed=0, token_length=spec.text_length or scale.text_length,
+      instructions=spec.instructions,
+      splits=splits_lib.SplitConfig(validation_fraction=0.1, heldout_variations=spec.heldout_variations))
+  path = os.path.join(ctx.cache, "demos", _digest(config.to_json()))
+  done = os.path.join(path, "COMPLETE")
+  if not os.path.exists(done):
+    ctx.check_time(f"demos {path}")
+    ctx.log(f"demos: {len(spec.tasks)} tasks -> {path}")
+    for task, row in demos_lib.generate(config, path).items():
+      ctx.log(f"  {task}: {row.demos} demos, expert success {row.success_rate:.0%}")
+      ctx.check_time("the next task's demos")  # generate resumes per chunk: nothing is lost
+    open(done, "w").close()
+  return path
+
+
+def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: int) -> str:
+  config = ctx.scale.pretrain_config(objective, model, text_length)
+  path = os.path.join(ctx.cache, "encoders", f"{objective}-{_digest(dataclasses.asdict(config))}")
+  if not os.path.exists(os.path.join(path, "summary.json")):
+    ctx.check_time(f"encoder pretraining {path}")
+    ctx.log(f"encoder: pretraining {objective} {config.model} for {config.steps} steps -> {path}")
+    if pretrain_lib.pretrain_encoder(config, path, log=ctx.log, deadline=ctx.deadline) is None:
+      raise OutOfTime("time budget spent during encoder pretraining")
+  return path
+
+
+def train_config(ctx: Context, cell: Cell, data_path: str, encoder_path: str) -> config_lib.TrainConfig:
+  """The method's named config at this scale; encoders without pretraining get the pretrained ones' architecture."""
+  scale, method = ctx.scale, METHODS[cell.method]
+  architecture = scale.pretrain_config(method.pretrain or "m3ae", cell.encoder_model, cell.demos.text_length)
+  encoder = [o for o in architecture.encoder_overrides() if not o.startswith("encoder.features.encoder=")]
+  if encoder_path:
+    encoder.append(f"encoder.checkpoint={encoder_path}")
+  overrides = [*encoder, f"steps={scale.train_steps}", f"global_batch={scale.batch}", f"seed={cell.seed}",
+               f"data.path={data_path}", f"data.tasks={','.join(cell.train_tasks)}",
+               f"optim.warmup_steps={min(1000, scale.train_steps // 10)}",
+               f"checkpoint_every={max(1, min(5000, scale.train_steps // 2))}",
+               f"log_every={max(1, min(100, scale.train_steps))}", "keep_best=0",  # the last model is evaluated
+               *scale.policy, *method.overrides, *cell.overrides]
+  return config_lib.apply_overrides(config_lib.get_config(method.config), overrides)
+
+
+def run_cell(ctx: Context, cell: Cell) -> dict:
+  cell_dir = os.path.join(ctx.out, "cells", slug(cell.key))
+  result_path = os.path.join(cell_dir, "result.json")
+  if os.path.exists(result_path):
+    with open(result_path) as f:
+      return json.load(f)
+  data_path = demos_stage(ctx, cell.demos)
+  method = METHODS[cell.method]
+  encoder_path = (encoder_stage(ctx, method.pretrain, cell.encoder_model, cell.demos.text_length or
+                               ctx.scale.text_length) if method.pretrain else "")
+  config = train_config(ctx, cell, data_path, encoder_path)
+  run_dir = os.path.join(cell_dir, "run")
+  ctx.check_time(f"training {cell.key}")
+  ctx.log(f"train {cell.key}: {config.name}, {config.steps} steps on {', '.join(cell.train_tasks)}")
+  trained = trainer.train(config, run_dir, trainer.open_demonstrations(config.data), progress=False,
+                          log=lambda m: ctx.log(f"  {m}"), deadline=ctx.deadline)
+  if not trained.complete:
+    raise OutOfTime(f"time budget spent while training {cell.key} (step {trained.step})")
+
+  policy = runner.load_trained(run_dir, "latest")
+  per_task = {}
+  for task in cell.eval_tasks:
+    task_dir = os.path.join(cell_dir, "eval", task)
+    path = os.path.join(task_dir, "results.json")
+    if not os.path.exists(path):
+      ctx.check_time(f"evaluating {cell.key} on {task}")
+      config_eval = ev.EvalConfig(episodes=ctx.scale.episodes, batch=min(ctx.scale.eval_batch, ctx.scale.episodes),
+                                  seed=1000 + cell.seed)
+      runner.evaluate_agents({"policy": runner.policy_spec(policy)}, [task], config_eval, policy.manifest,
+                             out_dir=task_dir, log=lambda m: ctx.log(f"  {m}"))
+    with open(path) as f:
+      per_task[task] = json.load(f)["results"]["policy"][task]
+  result = {"cell": dataclasses.asdict(cell), "train_config": config_lib.to_dict(config), "tasks": per_task,
+            "success": float(np.mean([s["success"] for s in per_task.values()]))}
+  os.makedirs(cell_dir, exist_ok=True)
+  with open(result_path + ".tmp", "w") as f:
+    json.dump(result, f, indent=1)
+  os.replace(result_path + ".tmp", result_path)
+  return result
+
+
+def check_cell(ctx: Context, cell: Cell) -> None:
+  """Builds a cell's training config and model shapes without running it (what smoke runs check for the
+  cells they skip)."""
+  from mjx_instruct.train.model import BCModel
+  config = train_config(ctx, cell, "unused", "")
+  model = BCModel.create(config, ctx.scale.image_size)
+  jax.eval_shape(model.init, jax.random.key(0))
+  for task in cell.train_tasks + cell.eval_tasks:
+    registry.make_task(task)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Tables, figures, RESULTS.md
+
+
+Pooled = tuple[float, int]  # (success rate, episodes) of a table cell, pooled over its tasks and seeds
+
+
+def pooled(results: Sequence[dict], tasks: Sequence[str] | None = None, part: str | None = None) -> Pooled | None:
+  """Success over every episode of `tasks` (default: all evaluated tasks) of the given cells' results;
+  part="seen"/"unseen" counts only episodes with instructions seen / not seen in training."""
+  wins = episodes = 0
+  for r in results:
+    for task, s in r["tasks"].items():
+      s = s.get(part) if part else s
+      if s and (tasks is None or task in tasks):
+        wins += round(s["success"] * s["episodes"])
+        episodes += s["episodes"]
+  return (wins / episodes, episodes) if episodes else None
+
+
+def cell_table(results: list[dict], average: bool = False) -> tuple[list[str], dict[str, dict[str, Pooled]]]:
+  """Rows and columns as the cells name them; several seeds of a (row, column) are pooled; average adds
+  an "Avg." column over each row's episodes."""
+  columns = list(dict.fromkeys(r["cell"]["column"] for r in results))
+  groups: dict[str, dict[str, list[dict]]] = {}
+  for r in results:
+    groups.setdefault(r["cell"]["row"], {}).setdefault(r["cell"]["column"], []).append(r)
+  rows = {row: {c: pooled(rs) for c, rs in cols.items()} for row, cols in groups.items()}
+  if average:
+    for row, cols in groups.items():
+      rows[row]["Avg."] = pooled([r for rs in cols.values() for r in rs])
+    columns.append("Avg.")
+  return columns, rows
+
+
+def group_table(results: list[dict], groups: dict[str, Sequence[str]]) -> tuple[list[str], dict[str, dict[str, Pooled]]]:
+  """Rows by cell row, columns by task group (plus "Avg." over all tasks)."""
+  rows: dict[str, dict[str, Pooled]] = {}
+  by_row: dict[str, list[dict]] = {}
+  for r in results:
+    by_row.setdefault(r["cell"]["row"], []).append(r)
+  for row, rs in by_row.items():
+    cols = {g: pooled(rs, tasks) for g, tasks in groups.items()}
+    cols["Avg."] = pooled(rs)
+    rows[row] = {c: v for c, v in cols.items() if v is not None}
+  return [g for g in [*groups, "Avg."] if any(g in cols for cols in rows.values())], rows
+
+
+def markdown(experiment: Experiment, columns: list[str], rows: dict[str, dict[str, Pooled]], meta: dict) -> str:
+  lines = [f"## {experiment.title}", "",
+           f"Measured: {meta['scale']}; seeds {meta['seeds']}; commit `{meta['commit']}`; {meta['machine']}; "
+           f"{meta['date']}. Cells: our success % [95% Wilson interval over the pooled episodes]"
+           + (" (the paper's number in brackets)" if experiment.paper else "") + ".",
+           ""]
+  if meta.get("missing_tasks"):
+    lines += [f"Not yet implemented, so left out: {', '.join(meta['missing_tasks'])}.", ""]
+  if experiment.paper_note:
+    lines += [experiment.paper_note, ""]
+  lines += ["| | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+  for row in list(dict.fromkeys([*rows, *experiment.paper])):
+    values = []
+    for c in columns:
+      ours = rows.get(row, {}).get(c)
+      paper = experiment.paper.get(row, {}).get(c)
+      if ours is None:
+        text = "—"
+      else:
+        low, high = stats.wilson_interval(round(ours[0] * ours[1]), ours[1])
+        text = f"{100 * ours[0]:.1f} [{100 * low:.0f}, {100 * high:.0f}]"
+      values.append(text + (f" ({paper:g})" if paper is not None else ""))
+    lines.append(f"| {row} | " + " | ".join(values) + " |")
+  lines += ["", f"![{experiment.name}]({experiment.name}.png)", ""]
+  return "\n".join(lines)
+
+
+def write_figure(experiment: Experiment, columns: list[str], rows: dict[str, dict[str, Pooled]], path: str):
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+  fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(columns) * max(1, len(rows)) ** 0.5 + 2), 3.6))
+  if experiment.figure == "lines":
+    for row, values in rows.items():
+      xs = [c for c in columns if c in values]
+      ax.plot(xs, [100 * values[c][0] for c in xs], marker="o", label=row)
+  else:
+    width = 0.8 / max(1, len(rows))
+    for k, (row, values) in enumerate(rows.items()):
+      xs = np.arange(len(columns)) + (k - (len(rows) - 1) / 2) * width
+      ax.bar(xs, [100 * values[c][0] if c in values else np.nan for c in columns], width, label=row)
+    ax.set_xticks(np.arange(len(columns)), columns, rotation=30 if len(columns) > 4 else 0, ha="right")
+  ax.set_ylabel("success %")
+  ax.set_ylim(0, 100)
+  ax.set_title(experiment.title, fontsize=9)
+  ax.legend(fontsize=7)
+  fig.tight_layout()
+  fig.savefig(path, dpi=110)
+  plt.close(fig)
+
+
+def replace_section(text: str, name: str, body: str) -> str:
+  begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+  block = f"{begin}\n{body}\n{end}"
+  if begin in text and end in text:
+    return text[:text.index(begin)] + block + text[text.index(end) + len(end):]
+  return text.rstrip("\n") + "\n\n" + block + "\n"
+
+
+def _commit() -> str:
+  try:
+    return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          cwd=os.path.dirname(RESULTS_MD), check=True).stdout.strip()
+  except (OSError, subprocess.CalledProcessError):
+    return "unknown"
+
+
+def machine() -> str:
+  devices = jax.devices()
+  return f"{len(devices)} x {devices[0].device_kind} ({jax.default_backend()}, jax {jax.__version__}, {platform.node()})"
+
+
+def report(experiment: Experiment, ctx: Context, results: list[dict], seeds: tuple[int, ...],
+           results_md: str | None = None) -> dict:
+  """results.json and the figure into the experiment's folder, its section into RESULTS.md."""
+  columns, rows = (experiment.table or cell_table)(results)
+  meta = {"scale": ctx.scale.describe(), "seeds": list(seeds), "commit": _commit(), "machine": machine(),
+          "date": time.strftime("%Y-%m-%d"),
+          "missing_tasks": [] if ctx.scale.smoke_tasks else missing_tasks(experiment.tasks)}
+  summary = {"experiment": experiment.name, "meta": meta, "columns": columns,
+             "rows": {row: {c: {"success": v[0], "episodes": v[1]} for c, v in cols.items()} for row, cols in rows.items()},
+             "paper": experiment.paper,
+             "cells": [{"cell": r["cell"], "success": r["success"],
+                        "tasks": {t: {k: s[k] for k in ("success", "ci_low", "ci_high", "episodes")}
+                                  for t, s in r["tasks"].items()}} for r in results]}
+  with open(os.path.join(ctx.out, "results.json"), "w") as f:
+    json.dump(summary, f, indent=1)
+  figure = os.path.join(ctx.out, f"{experiment.name}.png")
+  write_figure(experiment, columns, rows, figure)
+  section = markdown(experiment, columns, rows, meta)
+  with open(os.path.join(ctx.out, "table.md"), "w") as f:
+    f.write(section)
+  if results_md:
+    text = open(results_md).read() if os.path.exists(results_md) else "# Experiment results\n"
+    with open(results_md, "w") as f:
+      f.write(replace_section(text, experiment.name, section))
+    shutil.copyfile(figure, os.path.join(os.path.dirname(results_md), f"{experiment.name}.png"))
+  return summary
+
+
+def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] = (0,), budget_minutes: float = 10.0,
+        cache: str | None = None, results_md: str | None = None, log=print) -> dict | None:
+  """Runs what is left within the budget; the report once every cell is done, else None."""
+  out = os.path.join(out, experiment.name)
+  os.makedirs(out, exist_ok=True)
+  ctx = Context(out=out, cache=cache or os.path.join(os.path.dirname(out), "cache"), scale=scale,
+                deadline=time.monotonic() + 60 * budget_minutes, log=log)
+  cells = experiment.cells(scale, seeds)
+  keys = [slug(c.key) for c in cells]
+  if len(set(keys)) != len(keys):
+    raise ValueError(f"{experiment.name}: duplicate cell keys {sorted(k for k in keys if keys.count(k) > 1)}")
+  if scale.max_cells:  # InstructRL cells first: smoke runs of different experiments then share compiled code
+    cells = sorted(cells, key=lambda c: c.method != "InstructRL")
+    for cell in cells[scale.max_cells:]:
+      check_cell(ctx, cell)
+    cells = cells[:scale.max_cells]
+  results = []
+  for k, cell in enumerate(cells):
+    log(f"[{experiment.name} {k + 1}/{len(cells)}] {cell.key}")
+    try:
+      results.append(run_cell(ctx, cell))
+    except OutOfTime as stop:
+      log(f"{stop}; {k}/{len(cells)} cells done. Re-run the same command to continue.")
+      return None
+  return report(experiment, ctx, results, seeds, results_md)
+
+
+def main(experiment: Experiment, argv: Sequence[str] | None = None) -> int:
+  parser = argparse.ArgumentParser(description=experiment.title)
+  parser.add_argument("--out", default="out/experiments", help="output root (resumable; demos cached in OUT/cache)")
+  parser.add_argument("--scale", default="gpu", choices=sorted(SCALES))
+  parser.add_argument("--seeds", default="0", help="comma-separated training seeds")
+  parser.add_argument("--budget-minutes", type=float, default=10.0,
+                      help="stop cleanly after this long (exit status 3); re-run to continue")
+  parser.add_argument("--no-results-md", action="store_true", help="don't update experiments/RESULTS.md")
+  args = parser.parse_args(argv)
+  seeds = tuple(int(s) for s in args.seeds.split(",") if s.strip())
+  summary = run(experiment, args.out, SCALES[args.scale], seeds, args.budget_minutes,
+                results_md=None if args.no_results_md else RESULTS_MD)
+  if summary is None:
+    return OUT_OF_TIME
+  print(open(os.path.join(args.out, experiment.name, "table.md")).read())
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit("run one of the experiment scripts, e.g. python -m experiments.e3_instructions")

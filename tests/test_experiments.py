@@ -1,0 +1,71 @@
+"""Every experiment script runs end to end at the "smoke" scale (demos -> encoder pretraining -> training ->
+evaluation -> results.json, table and figure), and the cells it skips at that scale still build. The runs
+share one output root, so demos and pretrained encoders are made once, and the persistent compilation
+cache (conftest.py) shares compiled rollouts between experiments with the same policy."""
+
+import importlib
+import json
+import os
+
+import pytest
+
+from experiments import common
+
+pytestmark = pytest.mark.xdist_group("experiments")
+
+NAMES = ["e1_single_task", "e2_multi_task", "e3_instructions", "e4_unseen_instructions", "e5_tuned_instructions",
+         "e6_encoder_scaling", "e7_ablations", "e8_sample_efficiency"]
+SMOKE = common.SCALES["smoke"]
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+  return str(tmp_path_factory.mktemp("experiments"))
+
+
+def test_every_script_is_listed_and_cells_are_unique():
+  here = os.path.join(os.path.dirname(common.__file__))
+  assert sorted(f[:-3] for f in os.listdir(here) if f.startswith("e") and f.endswith(".py")) == NAMES
+  for name in NAMES:
+    experiment = importlib.import_module(f"experiments.{name}").EXPERIMENT
+    assert experiment.name == name
+    for scale in ("gpu", "paper"):
+      cells = experiment.cells(common.SCALES[scale], (0, 1))
+      assert cells and len({common.slug(c.key) for c in cells}) == len(cells)
+      assert all(c.method in common.METHODS for c in cells)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_smoke_run_writes_results_table_and_figure(name, root):
+  experiment = importlib.import_module(f"experiments.{name}").EXPERIMENT
+  results_md = os.path.join(root, "RESULTS.md")
+  summary = common.run(experiment, root, SMOKE, budget_minutes=60, results_md=results_md, log=lambda *_: None)
+  out = os.path.join(root, name)
+  with open(os.path.join(out, "results.json")) as f:
+    assert json.load(f)["experiment"] == name
+  assert os.path.getsize(os.path.join(out, f"{name}.png")) > 1000
+  ran = summary["cells"]
+  assert len(ran) == SMOKE.max_cells and ran[0]["cell"]["method"] == "InstructRL"
+  for cell in ran:
+    for task, s in cell["tasks"].items():
+      assert task == "reach_target" and s["episodes"] == SMOKE.episodes and 0.0 <= s["success"] <= 1.0
+  assert any(v for cols in summary["rows"].values() for v in cols.values())
+  text = open(results_md).read()
+  assert f"<!-- {name}:begin -->" in text and experiment.title in text and "scale `smoke`" in text
+
+
+def test_a_spent_budget_stops_cleanly_and_a_rerun_finishes(root):
+  experiment = importlib.import_module("experiments.e8_sample_efficiency").EXPERIMENT
+  fresh = os.path.join(root, "budget")
+  assert common.run(experiment, fresh, SMOKE, budget_minutes=0, cache=os.path.join(root, "cache"),
+                    log=lambda *_: None) is None
+  assert not os.path.exists(os.path.join(fresh, experiment.name, "results.json"))
+  summary = common.run(experiment, fresh, SMOKE, budget_minutes=60, cache=os.path.join(root, "cache"),
+                       log=lambda *_: None)
+  assert summary["cells"][0]["tasks"]["reach_target"]["episodes"] == SMOKE.episodes
+
+
+def test_results_md_sections_are_replaced_not_duplicated():
+  text = common.replace_section("# R\n", "e9", "one")
+  text = common.replace_section(text, "e9", "two")
+  assert text.count("<!-- e9:begin -->") == 1 and "two" in text and "one" not in text

@@ -11,7 +11,9 @@ out along the port's axis and lets go (the stick drops to the table).
 Differences from RLBench (whose scene model is missing; this is a design from the task text): the
 port is two plates above and below the plug that touch only the plug (an extra contact bit), so
 the socket adds two contact pairs; the computer itself does not collide. Most of the stick's mass
-sits in its plug, so it rests level in the port instead of drooping on the plates' softness.
+sits in its plug, so it rests level in the port instead of drooping on the plates' softness, and
+the plug collides as an 8 mm box (drawn 4.5 mm thick, the port drawn 1 cm tall), so the stick also
+lies flat on the table.
 `insert_usb_in_computer` shares the computer and the stick.
 """
 
@@ -20,7 +22,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from mjx_instruct.sim import transforms
-from mjx_instruct.sim.collision_groups import collision_attrs
+from mjx_instruct.sim.collision_groups import CONTYPE, collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks.base import Task, action, pad_plan, place_body, set_free_pose
 from mjx_instruct.tasks.registry import register
@@ -30,6 +32,7 @@ MAX_YAW = jnp.pi / 6
 PORT_Z = 0.08                           # port centre above the table
 PC_HALF = (0.15, 0.09, 0.16)            # behind the front face (+x in the computer's frame)
 PLUG_HALF = (0.0075, 0.006, 0.00225)    # in the port, along +x from the stick's origin (the front face)
+PLUG_COLLIDER_HALF_Z = 0.004            # the plug collides as thick as the body, so the stick lies flat
 BODY_HALF = (0.0175, 0.0075, 0.004)     # outside, along -x
 PLATE_GAP = 0.0002                      # vertical clearance between the plug and each port plate
 GRASP_ALONG = -0.022                    # on the body, clear of the front face by the pads' half width
@@ -42,7 +45,7 @@ def computer_xml() -> str:
   """The computer's frame: origin at the port's mouth, +x into the computer, on the table."""
   vis = collision_attrs("visual")
   hx, hy, hz = PC_HALF
-  plate_z = PLUG_HALF[2] + PLATE_GAP + 0.001
+  plate_z = PLUG_COLLIDER_HALF_Z + PLATE_GAP + 0.001
   plates = "".join(
       f'<geom type="box" size="0.01 0.008 0.001" pos="0.0075 0 {PORT_Z + sign * plate_z:.5f}" rgba="0 0 0 0" '
       f'group="3" contype="{_PORT_BIT}" conaffinity="0"/>' for sign in (-1, 1))
@@ -59,8 +62,10 @@ def usb_xml() -> str:
   px, py, pz = PLUG_HALF
   bx, by, bz = BODY_HALF
   return (f'<body name="usb" pos="{FRONT_X} 0 {TABLE_Z + PORT_Z}"><freejoint name="usb"/>'
-          f'<geom name="usb_plug" type="box" size="{px} {py} {pz}" pos="{px} 0 0" mass="0.008" rgba="0.8 0.8 0.82 1" '
-          f'contype="0" conaffinity="{_PORT_BIT}"/>'
+          f'<geom type="box" size="{px} {py} {pz}" pos="{px} 0 0" mass="0" rgba="0.8 0.8 0.82 1" '
+          f'{collision_attrs("visual")}/>'
+          f'<geom name="usb_plug" type="box" size="{px} {py} {PLUG_COLLIDER_HALF_Z}" pos="{px} 0 0" mass="0.008" '
+          f'rgba="0 0 0 0" group="3" contype="0" conaffinity="{_PORT_BIT | CONTYPE["world"]}"/>'
           f'<geom name="usb_body" type="box" size="{bx} {by} {bz}" pos="{-bx} 0 0" mass="0.002" rgba="0.1 0.3 0.8 1" '
           f'friction="1 0.01 0.001" {collision_attrs("object")}/>'
           f'<site name="usb_grasp" pos="{GRASP_ALONG} 0 0" size="0.004" rgba="0 0 0 0" group="4"/>'

@@ -38,6 +38,11 @@ def box_geom(half, pos, rgba: str, kind: str = "visual", name: str | None = None
           f'{collision_attrs(kind)}/>')
 
 
+def site_xml(name: str, pos) -> str:
+  """An invisible site, e.g. the grasp site of a `Graspable` part."""
+  return f'<site name="{name}" pos="{_fmt(pos)}" size="0.005" rgba="0 0 0 0" group="4"/>'
+
+
 def handle_xml(name: str, center, bar_half, standoff, grasp=None, rgba: str = "0.15 0.15 0.15 1") -> str:
   """A graspable bar `{name}_handle` (articulated collision) held off its panel by two drawn posts.
 
@@ -53,7 +58,7 @@ def handle_xml(name: str, center, bar_half, standoff, grasp=None, rgba: str = "0
   post_half = np.where(np.abs(standoff) > 0, np.abs(standoff) / 2, 0.005)
   posts = "".join(box_geom(post_half, center - standoff / 2 + s * along, rgba) for s in (-1, 1))
   return (box_geom(bar_half, center, rgba, "articulated", name=f"{name}_handle", mass=0.05) + posts +
-          f'<site name="{name}_handle" pos="{_fmt(grasp)}" size="0.005" rgba="0 0 0 0" group="4"/>')
+          site_xml(f"{name}_handle", grasp))
 
 
 def hinged_body_xml(name: str, pivot, axis, range_rad, geoms: str, damping: float = 1.0,
@@ -144,79 +149,141 @@ def push_around(frame: HingeFrame, touch, quat, start, angles, via=(), lead: flo
 
 
 @struct.dataclass
-class DoorState:
-  fixture_pos: jax.Array     # (3,) the appliance's base centre
-  fixture_quat: jax.Array    # (4,) its orientation, x into it
-  hinge: HingeFrame          # the door's hinge line, world frame
-  handle: jax.Array          # (3,) the handle's grasp point with the door shut, world frame
+class HingedState:
+  fixture_pos: jax.Array     # (3,) the fixture's base centre
+  fixture_quat: jax.Array    # (4,) its orientation, x into it (away from the robot)
+  hinge: HingeFrame          # the part's hinge line, world frame
+  grasp: jax.Array           # (3,) the part's grasp point with the part shut, world frame
 
 
-class SideDoorTask(Task):
-  """Shared parts of the appliance tasks whose door hangs on a vertical hinge at a front edge (microwave,
-  fridge): the appliance faces the robot, the door's handle is grasped top-down and carried round the
-  hinge (opening), or a closed hand pushes the door's outer face round (closing).
+class HingedTask(Task):
+  """Shared parts of the tasks that open or close one hinged part (door, lid) of a static fixture that
+  faces the robot.
 
-  Subclasses set FIXTURE (the appliance's body), DOOR (the door's body and hinge; its handle site is
-  `{DOOR}_handle`), PIVOT / AXIS (the hinge in the appliance frame; positive angles swing the door's free
-  edge towards the robot), GRASP (the handle's grasp point, appliance frame, door shut), CLOSING (the
-  finger closing direction of the grasp, appliance frame), SPAWN_LOW / SPAWN_HIGH / MAX_YAW (and
-  optionally YAW_OFFSET, START_ANGLE, GRASPED), and `fixture_xml()`.
+  Subclasses set FIXTURE (the fixture's body), PART (the hinged body and its hinge; its grasp site is
+  `{PART}_handle`), PIVOT / AXIS (the hinge in the fixture frame; positive angles open the part), GRASP
+  (the grasp point, fixture frame, part shut), SPAWN_LOW / SPAWN_HIGH / MAX_YAW (and optionally
+  YAW_OFFSET, START_ANGLE, GRASPED), and `fixture_xml()`.
   """
   FIXTURE: str
-  DOOR: str
+  PART: str
   PIVOT: np.ndarray
   AXIS: np.ndarray
   GRASP: np.ndarray
-  CLOSING: np.ndarray
   SPAWN_LOW: tuple
   SPAWN_HIGH: tuple
   MAX_YAW: float
-  YAW_OFFSET = 0.0    # the appliance turns this far (rad) from facing the robot, +-MAX_YAW
-  START_ANGLE = 0.0   # the door's angle at reset (rad)
-  GRASPED = True      # closing tasks push: no weld, fewer constraints
+  YAW_OFFSET = 0.0    # the fixture turns this far (rad) from facing the robot, +-MAX_YAW
+  START_ANGLE = 0.0   # the part's angle at reset (rad)
+  GRASPED = True      # pushing tasks attach nothing: no weld, fewer constraints
 
   @abc.abstractmethod
   def fixture_xml(self) -> str:
-    """MJCF of the appliance body FIXTURE with its door body DOOR."""
+    """MJCF of the fixture body FIXTURE holding the hinged body PART."""
 
   def objects(self):
-    graspables = (Graspable(self.DOOR, f"{self.DOOR}_handle"),) if self.GRASPED else ()
+    graspables = (Graspable(self.PART, f"{self.PART}_handle"),) if self.GRASPED else ()
     return SceneObjects(worldbody=self.fixture_xml(), graspables=graspables)
 
   def setup(self, scene):
     super().setup(scene)
-    self._door = scene.joint_qpos(self.DOOR)
+    self._hinge = scene.joint_qpos(self.PART)
 
   def sample(self, rng, variation, init):
     pos, quat, _ = facing_pose(rng, self.SPAWN_LOW, self.SPAWN_HIGH, self.MAX_YAW, TABLE_Z, self.YAW_OFFSET)
-    handle = pos + transforms.quat_rotate(quat, jnp.asarray(self.GRASP, jnp.float32))
+    grasp = pos + transforms.quat_rotate(quat, jnp.asarray(self.GRASP, jnp.float32))
     episode = place_body(init, self.scene.body_id(self.FIXTURE), pos, quat)
-    episode = episode.replace(qpos=episode.qpos.at[self._door].set(self.START_ANGLE))
-    return episode.replace(task=DoorState(fixture_pos=pos, fixture_quat=quat,
-                                          hinge=hinge_frame(pos, quat, self.PIVOT, self.AXIS), handle=handle))
+    episode = episode.replace(qpos=episode.qpos.at[self._hinge].set(self.START_ANGLE))
+    return episode.replace(task=HingedState(fixture_pos=pos, fixture_quat=quat,
+                                            hinge=hinge_frame(pos, quat, self.PIVOT, self.AXIS), grasp=grasp))
 
-  def door_angle(self, d):
-    return d.qpos[self._door]
+  def angle(self, d):
+    """The part's hinge angle (rad; 0 = shut)."""
+    return d.qpos[self._hinge]
 
   def to_world(self, episode, local):
     s = episode.task
     return s.fixture_pos + transforms.quat_rotate(s.fixture_quat, jnp.asarray(local, jnp.float32))
 
+  def fixture_dir(self, episode, local):
+    return transforms.quat_rotate(episode.task.fixture_quat, jnp.asarray(local, jnp.float32))
+
+
+class SideDoorTask(HingedTask):
+  """A door on a vertical hinge at a front edge (microwave, fridge): its handle is grasped top-down and
+  carried round the hinge (opening), or a closed hand pushes the door's outer face round (closing).
+  CLOSING is the finger closing direction of the grasp and the push, fixture frame.
+  """
+  CLOSING: np.ndarray
+
   def pull_plan(self, episode, arc, pregrasp: float = 0.08):
     """Grasp the handle from above, then carry it round the hinge through the door angles `arc` (rad)."""
     s = episode.task
-    closing = transforms.quat_rotate(s.fixture_quat, jnp.asarray(self.CLOSING, jnp.float32))
-    return pad_plan(grasp_and_swing(s.hinge, s.handle, closing, arc, pregrasp), self.max_steps)
+    steps = grasp_and_swing(s.hinge, s.grasp, self.fixture_dir(episode, self.CLOSING), arc, pregrasp)
+    return pad_plan(steps, self.max_steps)
 
   def push_plan(self, episode, touch, angles, via=(), lead: float = np.radians(5.0)):
     """A closed top-down hand pushes the door from START_ANGLE through the door angles `angles` (rad).
 
     touch (3,): the TCP touching the shut door's outer face; via: points to pass first (`push_around`);
-    all in the appliance frame, for the shut door. The fingers close along CLOSING, so the hand's thin
+    all in the fixture frame, for the shut door. The fingers close along CLOSING, so the hand's thin
     side meets the face.
     """
     s = episode.task
-    quat = fixtures.hand_quat(jnp.asarray(DOWN), transforms.quat_rotate(s.fixture_quat, jnp.asarray(self.CLOSING)))
+    quat = fixtures.hand_quat(jnp.asarray(DOWN), self.fixture_dir(episode, self.CLOSING))
     steps = push_around(s.hinge, self.to_world(episode, touch), quat, self.START_ANGLE, angles,
                         [self.to_world(episode, v) for v in via], lead)
     return pad_plan(steps, self.max_steps)
+
+
+# The closed top-down hand's collision boxes as (x, z) corners relative to its TCP, with x across the
+# fingers' closing direction and z up (sim/robot.py): finger pads, then the palm above them.
+_HAND_CORNERS_XZ = np.array([(x, z) for x in (-0.011, 0.011) for z in (-0.009, 0.045)] +
+                            [(x, z) for x in (-0.025, 0.025) for z in (0.045, 0.101)])
+
+
+def hand_clearance(normal_xz) -> float:
+  """How far the closed top-down hand reaches from its TCP towards -normal (a unit (x, z) vector)."""
+  return float(np.max(-_HAND_CORNERS_XZ @ np.asarray(normal_xz, float)))
+
+
+def lid_axes(angle):
+  """(along, normal): unit vectors (fixture frame) along a lid hinged about +y, from its hinge towards its
+  free edge, and its outer face's normal, at `angle` (0 = shut, the free edge towards the robot)."""
+  c, s = np.cos(angle), np.sin(angle)
+  return np.array([-c, 0.0, s]), np.array([s, 0.0, c])
+
+
+class LidTask(HingedTask):
+  """A lid on a horizontal hinge along the fixture's y at its back (laptop, toilet seat, box): positive
+  angles lift the free edge (towards the robot when shut) up and back.
+
+  LID_HALF_THICK: half the lid's thickness (the hinge lies in its mid-plane). Opening grasps the lid's
+  side edge from the robot's left, fingers closing across its thickness: turning about the hinge then
+  only rolls the hand about its approach axis. Closing presses a closed top-down hand on the lid's outer
+  face and follows it down.
+  """
+  AXIS = np.array([0.0, 1.0, 0.0])
+  LID_HALF_THICK: float
+
+  def lift_plan(self, episode, arc, pregrasp: float = 0.08):
+    """Side grasp at GRASP, then the lid carried round its hinge through the angles `arc` (rad)."""
+    s = episode.task
+    approach = self.fixture_dir(episode, [0.0, -1.0, 0.0])
+    quat = fixtures.hand_quat(approach, self.fixture_dir(episode, [0.0, 0.0, 1.0]))
+    steps = [action(s.grasp - pregrasp * approach, 1.0, quat=quat), action(s.grasp, 0.0, quat=quat)]
+    return pad_plan(steps + arc_actions(s.hinge, s.grasp, quat, jnp.asarray(arc), 0.0), self.max_steps)
+
+  def press_plan(self, episode, radius: float, angles, lead: float = np.radians(5.0), above: float = 0.08,
+                 press: float = 0.003):
+    """A closed top-down hand comes down `lead` beyond the lid's outer face (at START_ANGLE), `radius`
+    from the hinge, then keeps touching the face (sinking `press` into it) while the lid turns through
+    `angles` (rad, static)."""
+    tcp = []
+    for a in [self.START_ANGLE + lead, *angles]:
+      along, normal = lid_axes(a)
+      reach = self.LID_HALF_THICK + hand_clearance(normal[[0, 2]]) - press
+      tcp.append(self.to_world(episode, self.PIVOT + radius * along + reach * normal))
+    quat = fixtures.hand_quat(jnp.asarray(DOWN), self.fixture_dir(episode, [0.0, 1.0, 0.0]))
+    steps = [action(tcp[0] + jnp.array([0.0, 0.0, above]), 0.0, quat=quat)]
+    return pad_plan(steps + [action(p, 0.0, quat=quat) for p in tcp], self.max_steps)

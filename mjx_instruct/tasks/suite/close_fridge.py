@@ -43,7 +43,7 @@ class CloseFridge(fridge.Fridge):
     return ("close fridge", "close the fridge", "shut the fridge", "close the fridge door", "swing the fridge door shut")
 
   def evaluate(self, d, episode):
-    return self.door_angle(d) < CLOSED, episode
+    return self.angle(d) < CLOSED, episode
 
   def expert(self, episode):
     return self.push_to(episode, 0.0)

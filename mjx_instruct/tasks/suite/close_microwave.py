@@ -35,7 +35,7 @@ class CloseMicrowave(mw.Microwave):
     return ("close microwave", "shut the microwave", "close the microwave door", "push the microwave door shut")
 
   def evaluate(self, d, episode):
-    return self.door_angle(d) < CLOSED, episode
+    return self.angle(d) < CLOSED, episode
 
   def expert(self, episode):
     return self.push_to(episode, 0.0)

@@ -55,7 +55,7 @@ def fridge_xml() -> str:
 
 
 class Fridge(hinged.SideDoorTask):
-  FIXTURE, DOOR = "fridge", "fridge_door"
+  FIXTURE, PART = "fridge", "fridge_door"
   PIVOT, AXIS = DOOR_PIVOT, DOOR_AXIS
   GRASP = DOOR_PIVOT + GRASP
   # The mirror image of the microwave's grasp: the swing runs joint 7 from its far end towards its middle.
@@ -78,7 +78,7 @@ class OpenFridge(Fridge):
     return ("open fridge", "grip the handle and slide the fridge door open", "open the fridge door")
 
   def evaluate(self, d, episode):
-    return self.door_angle(d) > OPENED, episode
+    return self.angle(d) > OPENED, episode
 
   def expert(self, episode):
     return self.pull_plan(episode, ARC, PREGRASP)

@@ -55,7 +55,7 @@ def microwave_xml() -> str:
 
 
 class Microwave(hinged.SideDoorTask):
-  FIXTURE, DOOR = "microwave", "microwave_door"
+  FIXTURE, PART = "microwave", "microwave_door"
   PIVOT, AXIS = DOOR_PIVOT, DOOR_AXIS
   GRASP = DOOR_PIVOT + GRASP
   # Fingers close along the door: the swing then runs joint 7 from its far end towards its middle.
@@ -78,7 +78,7 @@ class OpenMicrowave(Microwave):
     return ("open microwave", "open the microwave door", "pull the microwave door open")
 
   def evaluate(self, d, episode):
-    return self.door_angle(d) > OPENED, episode
+    return self.angle(d) > OPENED, episode
 
   def expert(self, episode):
     return self.pull_plan(episode, ARC)

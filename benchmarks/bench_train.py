@@ -6,7 +6,8 @@ Two modes, each at several global batch sizes (paper: 512 windows of 4 steps, K 
 The step is mjx_instruct.train.step.make_train_step, jitted with the trainer's shardings over a
 ("data",) mesh of --devices devices (default all), so numbers are per global batch. Timings are
 medians of --repeats steps after two warm-up steps; batches are placed on the devices beforehand,
-and host_batch_s separately times assembling one batch of windows on the host (WindowSampler).
+and host_batch_s separately times assembling a batch of windows on the host (WindowSampler) and placing
+it on the devices (median of 5).
 
   python benchmarks/bench_train.py --json train.json                      # GPU: paper config, 128 px
   python benchmarks/bench_train.py --tiny --batches 8,32 --repeats 3       # CPU smoke run
@@ -34,7 +35,7 @@ from mjx_instruct.train.model import BCModel
 def _config(args, mode: str, batch: int) -> config_lib.TrainConfig:
   name = "quickstart" if args.tiny else "paper"
   overrides = [f"global_batch={batch}", f"compute_dtype={args.dtype}", "optim.warmup_steps=10", "steps=1000"]
-  overrides.append("encoder.features.pretrained=true" if mode == "cached" else "encoder.features.pretrained=false")
+  overrides.append("encoder.features.pretrained=false" if mode == "trainable" else "encoder.features.pretrained=true")
   return config_lib.apply_overrides(config_lib.get_config(name), overrides + list(args.override))
 
 
@@ -45,19 +46,31 @@ def bench(args, mode: str, batch: int, mesh) -> dict:
   replicated, sharded = parallel.replicated(mesh), parallel.batch_sharding(mesh)
   state = jax.jit(lambda r: step_lib.init_state(model, optimizer, r), out_shardings=replicated)(jax.random.key(0))
   episodes = max(4, batch // 2)
-  if mode == "cached":
+  if mode != "trainable":
     sources = data_source.synthetic_sources(1, episodes, 4, 3, feature_dim=model.feature_dim,
                                             text_length=config.encoder.text_length)
   else:
     sources = data_source.synthetic_sources(1, episodes, 4, 3, image_size=args.image_size,
                                             text_length=config.encoder.text_length)
   sampler = data_source.WindowSampler(sources, config.policy.context, batch, 0)
-  start = time.perf_counter()
-  host = sampler.batch(0)
-  host_batch_s = time.perf_counter() - start
-  device_batch = parallel.global_batch_array(host, batch, mesh)
-  step = jax.jit(step_lib.make_train_step(model, optimizer, config), in_shardings=(replicated, sharded),
-                 out_shardings=(replicated, replicated), donate_argnums=0)
+  rows = mode == "cached_rows"  # what the trainer does with cached features: they stay on the device
+  host_times = []
+  for k in range(5):
+    start = time.perf_counter()
+    host = step_lib.step_inputs(sampler.batch(k, table_rows=rows))
+    device_batch = parallel.global_batch_array(host, batch, mesh)
+    jax.block_until_ready(device_batch)
+    host_times.append(time.perf_counter() - start)
+  host_batch_s = statistics.median(host_times)
+  train_fn = step_lib.make_train_step(model, optimizer, config)
+  if rows:
+    table = jax.device_put(sampler.feature_table(), replicated)
+    table_step = jax.jit(step_lib.with_feature_table(train_fn), in_shardings=(replicated, sharded, replicated),
+                         out_shardings=(replicated, replicated), donate_argnums=0)
+    step = lambda state, b: table_step(state, b, table)
+  else:
+    step = jax.jit(train_fn, in_shardings=(replicated, sharded), out_shardings=(replicated, replicated),
+                   donate_argnums=0)
   start = time.perf_counter()
   state, metrics = step(state, device_batch)
   jax.block_until_ready(metrics)
@@ -82,7 +95,9 @@ def bench(args, mode: str, batch: int, mesh) -> dict:
 def main():
   parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   parser.add_argument("--tiny", action="store_true", help="the quickstart's tiny encoder/policy (CPU smoke runs)")
-  parser.add_argument("--modes", default="cached,trainable")
+  parser.add_argument("--modes", default="cached,cached_rows,trainable",
+                      help="cached: features sent each step; cached_rows: features on the device, rows sent "
+                           "(the trainer's path); trainable: images, encoder in the step")
   parser.add_argument("--batches", default="64,128,512", help="global batch sizes")
   parser.add_argument("--image-size", type=int, default=None, help="default: 128, or 32 with --tiny")
   parser.add_argument("--dtype", default="float32", choices=("float32", "bfloat16"))

@@ -100,6 +100,21 @@ def test_sampler_is_a_pure_function_of_seed_and_step():
   assert len(ids) == len(set(ids.tolist()))
 
 
+def test_feature_table_rows_select_the_same_windows():
+  """Training on cached features keeps them on the device and sends rows; those rows give the same windows."""
+  import jax.numpy as jnp
+  from mjx_instruct.train import step as step_lib
+  sampler = data_source.WindowSampler(_demos().train, context=3, global_batch=6, seed=5)
+  table = sampler.feature_table()
+  for step in (0, 5):
+    full, rows = sampler.batch(step), sampler.batch(step, table_rows=True)
+    assert "features" not in rows and rows["table_rows"].dtype == np.int32
+    np.testing.assert_array_equal(rows["actions"], full["actions"])
+    resolved = step_lib.with_feature_table(lambda state, batch: batch["features"])(
+        None, step_lib.step_inputs(rows), jnp.asarray(table))
+    np.testing.assert_array_equal(np.asarray(resolved), full["features"])
+
+
 def test_windows_follow_the_data_stage_convention():
   """Right-aligned windows, zero padding in front, prev_actions shifted by one: the same arrays the
   data stage's WindowLoader builds for the same (task, episode, step)."""

@@ -52,6 +52,9 @@ class WindowSampler:
       source_ids.append(np.full(int(lengths.sum()), i, np.int64))
       episodes.append(np.repeat(chosen, lengths))
       steps.append(np.concatenate([np.arange(n) for n in lengths]) if len(lengths) else np.zeros(0, np.int64))
+    # Where each source's [N, S] steps start in feature_table()'s rows.
+    sizes = [int(np.prod(s.per_step[self.per_step_key].shape[:2])) for s in self.sources]
+    self.table_offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     self.window_source = np.concatenate(source_ids)
     self.window_episode = np.concatenate(episodes)
     self.window_step = np.concatenate(steps)
@@ -68,16 +71,26 @@ class WindowSampler:
     epochs, offsets = np.divmod(positions, self.num_windows)
     return np.asarray([self._permutation(int(e))[o] for e, o in zip(epochs, offsets)], np.int64)
 
-  def batch(self, step: int, rows: slice = slice(None)) -> dict[str, np.ndarray]:
-    """The given rows of global batch `step` (numpy)."""
-    return self.windows(self.window_ids(step, rows))
+  def batch(self, step: int, rows: slice = slice(None), table_rows: bool = False) -> dict[str, np.ndarray]:
+    """The given rows of global batch `step` (numpy); see windows() for table_rows."""
+    return self.windows(self.window_ids(step, rows), table_rows)
 
-  def windows(self, ids: np.ndarray) -> dict[str, np.ndarray]:
+  def feature_table(self) -> np.ndarray:
+    """Every source's per-step array as one table [sum of N * S, ...] (e.g. cached features [R, K, F]),
+    for batches that carry rows into it instead of the data (windows(..., table_rows=True))."""
+    return np.concatenate([np.asarray(s.per_step[self.per_step_key]).reshape(
+        (-1,) + tuple(s.per_step[self.per_step_key].shape[2:])) for s in self.sources])
+
+  def windows(self, ids: np.ndarray, table_rows: bool = False) -> dict[str, np.ndarray]:
+    """Windows `ids`. table_rows: instead of the per-step data, "table_rows" int32 [B, T] into
+    feature_table() (-1 before the episode start), so the data can stay on the device."""
     b, h = len(ids), self.context
     first = self.sources[0]
     per_step = first.per_step[self.per_step_key]
+    data_key = "table_rows" if table_rows else self.per_step_key
     out = {
-        self.per_step_key: np.zeros((b, h) + tuple(per_step.shape[2:]), per_step.dtype),
+        data_key: (np.full((b, h), -1, np.int32) if table_rows
+                   else np.zeros((b, h) + tuple(per_step.shape[2:]), per_step.dtype)),
         "tokens": np.zeros((b, first.tokens.shape[1]), np.int32),
         "padding_mask": np.zeros((b, first.padding_mask.shape[1]), np.float32),
         "proprio": np.zeros((b, h, first.proprio.shape[2]), np.float32),
@@ -96,8 +109,12 @@ class WindowSampler:
       valid = steps >= 0
       mask = valid.astype(np.float32)
       clipped, e = np.maximum(steps, 0), episode[:, None]
-      data = _gather(source.per_step[self.per_step_key], e, clipped)
-      out[self.per_step_key][slots] = data * valid.reshape(valid.shape + (1,) * (data.ndim - 2)).astype(data.dtype)
+      if table_rows:
+        rows = self.table_offsets[i] + e * source.per_step[self.per_step_key].shape[1] + clipped
+        out["table_rows"][slots] = np.where(valid, rows, -1)
+      else:
+        data = _gather(source.per_step[self.per_step_key], e, clipped)
+        out[self.per_step_key][slots] = data * valid.reshape(valid.shape + (1,) * (data.ndim - 2)).astype(data.dtype)
       out["proprio"][slots] = _gather(source.proprio, e, clipped) * mask[..., None]
       out["actions"][slots] = _gather(source.actions, e, clipped) * mask[..., None]
       out["prev_actions"][slots] = _gather(source.actions, e, np.maximum(steps - 1, 0)) * (steps >= 1)[..., None]
@@ -110,11 +127,11 @@ class WindowSampler:
       out["step"][slots] = step
     return out
 
-  def sequential_batches(self, batch_size: int) -> Iterator[dict[str, np.ndarray]]:
+  def sequential_batches(self, batch_size: int, table_rows: bool = False) -> Iterator[dict[str, np.ndarray]]:
     """Every window once, in order, batch_size at a time; the last batch is padded with all-masked rows."""
     for begin in range(0, self.num_windows, batch_size):
       ids = np.arange(begin, min(begin + batch_size, self.num_windows))
-      batch = self.windows(np.concatenate([ids, np.zeros(batch_size - len(ids), np.int64)]))
+      batch = self.windows(np.concatenate([ids, np.zeros(batch_size - len(ids), np.int64)]), table_rows)
       batch["step_mask"][len(ids):] = 0.0
       yield batch
 

@@ -32,8 +32,23 @@ from mjx_instruct.train.model import BCModel
 def step_inputs(batch: dict) -> dict:
   """The keys a train/eval step reads (the loader's bookkeeping ids stay on the host)."""
   keys = ["proprio", "prev_actions", "actions", "step_mask"]
-  keys += ["features"] if "features" in batch else ["images", "tokens", "padding_mask"]
-  return {k: batch[k] for k in keys}
+  for data in ("features", "table_rows"):
+    if data in batch:
+      return {k: batch[k] for k in keys + [data]}
+  return {k: batch[k] for k in keys + ["images", "tokens", "padding_mask"]}
+
+
+def with_feature_table(step_fn):
+  """A (state, batch) step -> a (state, batch, table) step for batches that carry "table_rows" int32 [B, T]
+  into a device-resident feature table [R, K, F] (row -1: before the episode start, zero features)
+  instead of the features themselves: cached features then cross to the device once, not every step."""
+
+  def step(state, batch, table):
+    rows = batch["table_rows"]
+    features = jnp.take(table, jnp.maximum(rows, 0), axis=0) * (rows >= 0)[..., None, None].astype(table.dtype)
+    return step_fn(state, dict({k: v for k, v in batch.items() if k != "table_rows"}, features=features))
+
+  return step
 
 
 @struct.dataclass

@@ -111,11 +111,31 @@ def abstract_state(model: BCModel, optimizer, sharding) -> step_lib.TrainState:
   return ckpt.abstract_like(shapes, sharding)
 
 
-def _validate(eval_step, state, val_data: WindowSampler | None, batch: int, mesh: Mesh) -> dict[str, float]:
+# Cached features up to this size live on every device (gathered there by row); larger sets are gathered
+# on the host each step (e.g. 74 tasks of B/16 features at the paper's sizes, ~20 GB).
+DEVICE_TABLE_LIMIT_BYTES = 8 << 30
+
+
+def _device_feature_tables(data: WindowSampler, val_data: WindowSampler | None, replicated, log):
+  """(train table, validation table) on the devices, or None to gather features on the host."""
+  if data.per_step_key != "features":
+    return None
+  samplers = [data] + ([val_data] if val_data else [])
+  nbytes = sum(int(np.prod(s.per_step["features"].shape)) * s.per_step["features"].dtype.itemsize
+               for sampler in samplers for s in sampler.sources)
+  if nbytes > DEVICE_TABLE_LIMIT_BYTES:
+    log(f"cached features take {nbytes / 2**30:.1f} GiB: gathered on the host every step")
+    return None
+  tables = [jax.device_put(sampler.feature_table(), replicated) for sampler in samplers]
+  return tables[0], (tables[1] if val_data else None)
+
+
+def _validate(eval_step, state, val_data: WindowSampler | None, batch: int, mesh: Mesh,
+              table_rows: bool = False) -> dict[str, float]:
   if val_data is None:
     return {}
   totals = None
-  for local in val_data.sequential_batches(batch):
+  for local in val_data.sequential_batches(batch, table_rows):
     sums = jax.device_get(eval_step(state, parallel.global_batch_array(step_lib.step_inputs(local), batch, mesh)))
     totals = sums if totals is None else {k: totals[k] + sums[k] for k in totals}
   return step_lib.finish_validation({k: float(v) for k, v in totals.items()})
@@ -167,10 +187,21 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
   val_data = WindowSampler(val_sources, config.policy.context, config.global_batch, config.seed) if val_sources else None
 
   batch_sharding = parallel.batch_sharding(mesh)
-  train_step = jax.jit(step_lib.make_train_step(model, optimizer, config), in_shardings=(replicated, batch_sharding),
-                       out_shardings=(replicated, replicated), donate_argnums=0)
-  eval_step = jax.jit(step_lib.make_eval_step(model), in_shardings=(replicated, batch_sharding),
-                      out_shardings=replicated)
+  train_fn, eval_fn = step_lib.make_train_step(model, optimizer, config), step_lib.make_eval_step(model)
+  tables = _device_feature_tables(data, val_data, replicated, log)
+  if tables:  # cached features cross to the devices once; batches carry rows into them
+    train_table, val_table = tables
+    table_step = jax.jit(step_lib.with_feature_table(train_fn), in_shardings=(replicated, batch_sharding, replicated),
+                         out_shardings=(replicated, replicated), donate_argnums=0)
+    table_eval = jax.jit(step_lib.with_feature_table(eval_fn), in_shardings=(replicated, batch_sharding, replicated),
+                         out_shardings=replicated)
+    train_step = lambda state, batch: table_step(state, batch, train_table)
+    eval_step = lambda state, batch: table_eval(state, batch, val_table)
+  else:
+    train_step = jax.jit(train_fn, in_shardings=(replicated, batch_sharding), out_shardings=(replicated, replicated),
+                         donate_argnums=0)
+    eval_step = jax.jit(eval_fn, in_shardings=(replicated, batch_sharding), out_shardings=replicated)
+  table_rows = bool(tables)
   rows = parallel.process_rows(config.global_batch, mesh)
   metrics_log = MetricsLog(run_dir) if jax.process_index() == 0 else None
   start = int(jax.device_get(state.step))
@@ -180,7 +211,8 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
   window_start, window_time = start, time.perf_counter()
   try:
     for step in range(start, config.steps):
-      batch = parallel.global_batch_array(step_lib.step_inputs(data.batch(step, rows)), config.global_batch, mesh)
+      batch = parallel.global_batch_array(step_lib.step_inputs(data.batch(step, rows, table_rows)),
+                                          config.global_batch, mesh)
       state, metrics = train_step(state, batch)
       done = step + 1
       bar.update(1)
@@ -199,7 +231,7 @@ def train(config: config_lib.TrainConfig, run_dir: str, demos: Demonstrations, *
           metrics_log.write(done, "train", host)
       out_of_time = deadline is not None and time.monotonic() >= deadline and done < config.steps
       if done % config.checkpoint_every == 0 or done == config.steps or out_of_time:
-        val = _validate(eval_step, state, val_data, config.global_batch, mesh)
+        val = _validate(eval_step, state, val_data, config.global_batch, mesh, table_rows)
         for validator in validators:
           val.update(validator(done, model, state))
         if val and config.best_metric not in val and config.keep_best > 0:

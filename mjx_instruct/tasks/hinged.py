@@ -267,12 +267,16 @@ class LidTask(HingedTask):
   LID_HALF_THICK: float
 
   def lift_plan(self, episode, arc, pregrasp: float = 0.08):
-    """Side grasp at GRASP, then the lid carried round its hinge through the angles `arc` (rad)."""
+    """Side grasp at GRASP (turned with the lid to START_ANGLE), then the lid carried round its hinge
+    through the lid angles `arc` (rad)."""
     s = episode.task
     approach = self.fixture_dir(episode, [0.0, -1.0, 0.0])
     quat = fixtures.hand_quat(approach, self.fixture_dir(episode, [0.0, 0.0, 1.0]))
-    steps = [action(s.grasp - pregrasp * approach, 1.0, quat=quat), action(s.grasp, 0.0, quat=quat)]
-    return pad_plan(steps + arc_actions(s.hinge, s.grasp, quat, jnp.asarray(arc), 0.0), self.max_steps)
+    grasp = swing_point(s.hinge, s.grasp, self.START_ANGLE)
+    quat = swing_quat(s.hinge, quat, self.START_ANGLE)
+    steps = [action(grasp - pregrasp * approach, 1.0, quat=quat), action(grasp, 0.0, quat=quat)]
+    turns = jnp.asarray(arc) - self.START_ANGLE
+    return pad_plan(steps + arc_actions(s.hinge, grasp, quat, turns, 0.0), self.max_steps)
 
   def press_plan(self, episode, radius: float, angles, lead: float = np.radians(5.0), above: float = 0.08,
                  press: float = 0.003):

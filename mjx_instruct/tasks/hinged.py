@@ -1,5 +1,5 @@
-"""Hinged doors and lids (microwave, fridge, box, laptop, toilet seat, oven, grill, door): MJCF for a
-panel on a hinge, and the geometry of a hand that moves with it.
+"""Hinged doors and lids (microwave, fridge, box, laptop, toilet seat): MJCF for a panel on a hinge,
+and the geometry of a hand that moves with it.
 
 A hinged part is a body on a hinge joint, nested in a static fixture body that the task places per
 episode (see `base.py`: fixtures are joint-free, their pose is overridden through body_pos/body_quat).
@@ -7,9 +7,10 @@ The part's body frame has its origin on the hinge line and the fixture's orienta
 written in fixture coordinates relative to the hinge. Hinge angles are measured from qpos0 (the pose
 written in the MJCF), so a task opens a part at reset by writing its qpos, never by editing qpos0.
 
-Opening experts weld the gripper to a handle and then carry the hand around the hinge line: at each
-angle the hand's pose is its grasp pose rotated about the hinge (`arc_actions`), so the weld never
-has to fight the hinge. Closing experts push the panel with a closed hand along the same kind of arc.
+Grasping experts weld the gripper to a handle or edge and then carry the hand around the hinge line: at
+each angle the hand's pose is its grasp pose rotated about the hinge (`arc_actions`), so the weld only
+takes up the sag of each macro step's straight chord. Pushing experts follow the panel's face with a
+closed hand through the same angles.
 """
 
 import abc

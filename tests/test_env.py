@@ -95,8 +95,9 @@ def test_bad_inputs_give_clear_errors():
   env, batch, _, _ = rendered_env()
   with pytest.raises(ValueError, match="available: .*reach_target"):
     registry.make_task("no_such_task")
+  planned = next(t for t in registry.PAPER_TASKS if t not in registry.available_tasks())
   with pytest.raises(ValueError, match="not implemented yet"):
-    registry.make_task("close_fridge")
+    registry.make_task(planned)
   with pytest.raises(ValueError, match="variations 0..19"):
     env.reset(jax.random.PRNGKey(0), 20)
   with pytest.raises(ValueError, match="variations 0..19"):

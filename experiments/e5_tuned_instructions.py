@@ -22,7 +22,7 @@ PAPER = {"BERT-RL": (41.3, 43.1, 46.1), "CLIP-RL": (45.4, 51.2, None), "Instruct
 def cells(scale, seeds):
   out = []
   smoke = bool(scale.smoke_tasks)
-  for task in TASKS[:1] if smoke else TASKS:
+  for task in TASKS[:1] if smoke else TASKS:  # tuned templates exist only for these tasks
     for style, label in STYLES.items():
       for m in METHODS:
         if m == "CLIP-RL" and style == "tuned_long":

@@ -209,7 +209,7 @@ def test_per_env_colours(model, render, data0, image0):
   assert _colour_class(rgb[0, row, col]) == "blue"
   changed = np.any(rgb != rgb0, axis=-1)
   assert changed.any() and changed.mean() < 0.2, "only the box's pixels (and no others) should change"
-  np.testing.assert_array_equal(np.asarray(depth), depth0)
+  np.testing.assert_allclose(np.asarray(depth), depth0, rtol=1e-6, atol=1e-6)
 
   hidden_box = model.geom_rgba.copy()
   hidden_box[box, 3] = 0
@@ -221,7 +221,8 @@ def test_default_colours_equal_model_colours(model, renderer, data0, image0):
   # The renderer is a leafless pytree, so it can also be passed through jit as an argument.
   rgb, depth = jax.jit(lambda r, d: r.render(d))(renderer, data0)
   np.testing.assert_array_equal(np.asarray(rgb), image0[0])
-  np.testing.assert_array_equal(np.asarray(depth), image0[1])
+  # jit may fuse the ray-plane arithmetic differently from the eager call: depth agrees to float32 rounding.
+  np.testing.assert_allclose(np.asarray(depth), image0[1], rtol=1e-6, atol=1e-6)
 
 
 def test_vmap_matches_single_calls(model, forward, render, renderer):

@@ -1,10 +1,10 @@
 import os
 
-# Tests are compile-bound (an env rollout compiles for 30-90 s, then runs for about a second), and XLA's
-# cheapest CPU backend settings halve compile times: test_task_push_button.py took 343 s with the
-# defaults and 159 s with these, back to back on the loaded 2-core dev machine.
-os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") +
-                           " --xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true").strip()
+# Tests are compile-bound (an env rollout compiles for 30-90 s, then runs for a few seconds). Skipping LLVM's
+# expensive passes is the best trade on the 2-core machine: test_task_open_drawer.py + test_task_push_button.py took
+# 303 s with XLA's defaults, 222 s with this flag, and 319 s with --xla_backend_optimization_level=0 added (its
+# unoptimised code runs a 32-env rollout 3x slower, which outweighs the faster compile), cold cache, back to back.
+os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_llvm_disable_expensive_passes=true").strip()
 
 # Must precede any jax import (see mjx_instruct/_platform.py).
 import mjx_instruct  # noqa: E402, F401

@@ -22,7 +22,6 @@ import time
 
 import mjx_instruct  # noqa: F401  (XLA CPU flag before jax)
 import jax
-import numpy as np
 
 from mjx_instruct.data import augment, demos, loader, store
 

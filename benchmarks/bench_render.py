@@ -42,11 +42,11 @@ def scene_xml() -> str:
   objects = "".join(
       f'<body name="obj{i}" pos="0 0 0.5"><freejoint/>'
       + (
-          f'<geom type="box" size="0.03 0.03 0.03" rgba="1 0 0 1"/>'
+          '<geom type="box" size="0.03 0.03 0.03" rgba="1 0 0 1"/>'
           if i % 3 == 0
-          else f'<geom type="sphere" size="0.03" rgba="0 0 1 1"/>'
+          else '<geom type="sphere" size="0.03" rgba="0 0 1 1"/>'
           if i % 3 == 1
-          else f'<geom type="capsule" size="0.02 0.03" rgba="0 1 0 1"/>'
+          else '<geom type="capsule" size="0.02 0.03" rgba="0 1 0 1"/>'
       )
       + "</body>"
       for i in range(NUM_OBJECTS)

@@ -15,7 +15,6 @@ import time
 
 import mjx_instruct  # noqa: F401  (XLA CPU flag before jax)
 import jax
-import jax.numpy as jnp
 from mujoco import mjx
 
 from mjx_instruct.sim.render import Renderer

@@ -237,6 +237,28 @@ class SideDoorTask(HingedTask):
     return pad_plan(steps, self.max_steps)
 
 
+class PushedShutDoor(SideDoorTask):
+  """Closing a side door that starts START_ANGLE open: a closed hand passes the VIA points, meets the door's
+  outer face at TOUCH (fixture frame, door shut; see `push_plan`) and sweeps it shut in two macro steps round
+  the hinge, grasping nothing. Success: the door is within CLOSED (rad) of shut. Mix in before the fixture's
+  SideDoorTask subclass: `class CloseMicrowave(hinged.PushedShutDoor, Microwave)`.
+  """
+  GRASPED = False
+  TOUCH: np.ndarray
+  VIA: tuple
+  CLOSED: float
+
+  def evaluate(self, d, episode):
+    return self.angle(d) < self.CLOSED, episode
+
+  def expert(self, episode):
+    return self.push_to(episode, 0.0)
+
+  def push_to(self, episode, final_angle):
+    """Come down beside the open door and push it round to `final_angle` (rad) in two macro steps."""
+    return self.push_plan(episode, self.TOUCH, [(self.START_ANGLE + final_angle) / 2, final_angle], via=self.VIA)
+
+
 # The closed top-down hand's collision boxes as (x, z) corners relative to its TCP, with x across the
 # fingers' closing direction and z up (sim/robot.py): finger pads, then the palm above them.
 _HAND_CORNERS_XZ = np.array([(x, z) for x in (-0.011, 0.011) for z in (-0.009, 0.045)] +

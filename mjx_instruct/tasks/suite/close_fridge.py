@@ -11,6 +11,7 @@ degrees, from 40).
 
 import numpy as np
 
+from mjx_instruct.tasks import hinged
 from mjx_instruct.tasks.registry import register
 from mjx_instruct.tasks.suite import open_fridge as fridge
 
@@ -26,12 +27,15 @@ TOUCH = fridge.DOOR_PIVOT + np.array([-fridge.DOOR_HALF[0] - PALM_HALF_THICK + P
 
 
 @register
-class CloseFridge(fridge.Fridge):
+class CloseFridge(hinged.PushedShutDoor, fridge.Fridge):
   name = "close_fridge"
   variation_count = 1
   max_steps = 5
   START_ANGLE = np.radians(40.0)
-  GRASPED = False
+  TOUCH, CLOSED = TOUCH, CLOSED
+  # The door is taller than the arm reaches over, and the arm starts on its inner side: the hand goes round the
+  # door's free edge, far enough out and in that its 19 cm palm, turning on the way, clears it.
+  VIA = tuple(TOUCH + np.array([x, ROUND_EDGE - PUSH_RADIUS, 0.0]) for x in ROUND_DEPTHS)
   # Off to the robot's right and turned a little to its left: centred and facing it, the open door's inner
   # face would pass within a palm's width of the hand's start pose.
   SPAWN_LOW, SPAWN_HIGH = (0.42, -0.18), (0.46, -0.12)
@@ -41,16 +45,3 @@ class CloseFridge(fridge.Fridge):
   def instructions(self, variation):
     self.check_variation(variation)
     return ("close fridge", "close the fridge", "shut the fridge", "close the fridge door", "swing the fridge door shut")
-
-  def evaluate(self, d, episode):
-    return self.angle(d) < CLOSED, episode
-
-  def expert(self, episode):
-    return self.push_to(episode, 0.0)
-
-  def push_to(self, episode, final_angle):
-    """Come down beside the open door and push it round to `final_angle` (rad) in two macro steps."""
-    # The door is taller than the arm reaches over, and the arm starts on its inner side: the hand goes
-    # round the door's free edge, far enough out and in that its 19 cm palm, turning on the way, clears it.
-    return self.push_plan(episode, TOUCH, [(self.START_ANGLE + final_angle) / 2, final_angle],
-                          via=[TOUCH + np.array([x, ROUND_EDGE - PUSH_RADIUS, 0.0]) for x in ROUND_DEPTHS])

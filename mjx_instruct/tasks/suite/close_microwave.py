@@ -10,6 +10,7 @@ moved more than 40 degrees, from 40; a hinge at its stop cannot move further, so
 
 import numpy as np
 
+from mjx_instruct.tasks import hinged
 from mjx_instruct.tasks.registry import register
 from mjx_instruct.tasks.suite import open_microwave as mw
 
@@ -23,25 +24,14 @@ TOUCH = mw.DOOR_PIVOT + np.array([-mw.DOOR_HALF[0] - PAD_HALF_THICK + PRESS, -PU
 
 
 @register
-class CloseMicrowave(mw.Microwave):
+class CloseMicrowave(hinged.PushedShutDoor, mw.Microwave):
   name = "close_microwave"
   variation_count = 1
   max_steps = 4
   START_ANGLE = np.radians(40.0)
-  GRASPED = False
+  TOUCH, CLOSED = TOUCH, CLOSED
+  VIA = (TOUCH + np.array([0.0, 0.0, 0.1]),)   # the door is low: the hand closes above the spot where it comes down
 
   def instructions(self, variation):
     self.check_variation(variation)
     return ("close microwave", "shut the microwave", "close the microwave door", "push the microwave door shut")
-
-  def evaluate(self, d, episode):
-    return self.angle(d) < CLOSED, episode
-
-  def expert(self, episode):
-    return self.push_to(episode, 0.0)
-
-  def push_to(self, episode, final_angle):
-    """Come down beside the open door and push it round to `final_angle` (rad) in two macro steps."""
-    # The door is low: the hand closes above the spot where it comes down.
-    return self.push_plan(episode, TOUCH, [(self.START_ANGLE + final_angle) / 2, final_angle],
-                          via=[TOUCH + np.array([0.0, 0.0, 0.1])])

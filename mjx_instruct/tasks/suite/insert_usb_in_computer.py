@@ -19,7 +19,7 @@ from flax import struct
 
 from mjx_instruct.sim import transforms
 from mjx_instruct.sim.scene import TABLE_Z
-from mjx_instruct.tasks.base import Task, action, pad_plan, place_body, set_free_pose
+from mjx_instruct.tasks.base import action, pad_plan, place_body, set_free_pose
 from mjx_instruct.tasks.registry import register
 from mjx_instruct.tasks.suite import take_usb_out_of_computer as usb
 
@@ -39,18 +39,10 @@ class InsertUsbState:
 
 
 @register
-class InsertUsbInComputer(Task):
+class InsertUsbInComputer(usb.UsbScene):
   name = "insert_usb_in_computer"
   variation_count = 1
   max_steps = 4
-
-  def objects(self):
-    return usb.usb_objects()
-
-  def setup(self, scene):
-    super().setup(scene)
-    self._qpos = scene.joint_qpos("usb")
-    self._tip = scene.site_id("usb_tip")
 
   def instructions(self, variation):
     self.check_variation(variation)

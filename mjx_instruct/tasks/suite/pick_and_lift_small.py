@@ -13,6 +13,8 @@ two squares at 45 degrees, the prism as three boxes, the moon as a three-box arc
 stay inside the trimmed workspace.
 """
 
+import abc
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -85,22 +87,45 @@ class SmallState:
   goal: jax.Array     # (3,) target cube centre
 
 
-@register
-class PickAndLiftSmall(Task):
-  name = "pick_and_lift_small"
+class ShapesTask(Task):
+  """The five small shapes on the table (one variation per shape), beside the task's own `fixture_xml()`.
+  Shared with `place_shape_in_shape_sorter`."""
   variation_count = len(SHAPES)
-  max_steps = 6
+
+  @abc.abstractmethod
+  def fixture_xml(self) -> str:
+    """MJCF of what the task adds beside the shapes."""
 
   def objects(self):
-    return SceneObjects(
-        worldbody="".join(shape_xml(b) for b in BODIES)
-        + fixtures.marker_xml("goal", "box", f"{TARGET_HALF} {TARGET_HALF} {TARGET_HALF}", "1 0 0 0.3"),
-        graspables=tuple(Graspable(b, f"{b}_grasp") for b in BODIES), max_geom_pairs=12)
+    return SceneObjects(worldbody=self.fixture_xml() + "".join(shape_xml(b) for b in BODIES),
+                        graspables=tuple(Graspable(b, f"{b}_grasp") for b in BODIES), max_geom_pairs=12)
 
   def setup(self, scene):
     super().setup(scene)
     self._qpos = [scene.joint_qpos(b) for b in BODIES]
     self._bodies = jnp.array([scene.body_id(b) for b in BODIES])
+
+  def place_shapes(self, rng, init, low, high, min_distance: float):
+    """(qpos, centres (5, 3), yaws (5,)): the shapes at random spots of the box [low, high] (xy), at least
+    `min_distance` apart, with random yaws."""
+    rng_xy, rng_yaw = jax.random.split(rng)
+    xy = placement.sample_separated(rng_xy, len(BODIES), low, high, min_distance)
+    yaw = jax.random.uniform(rng_yaw, (len(BODIES),), minval=-jnp.pi, maxval=jnp.pi)
+    z = TABLE_Z + jnp.array([PROXY_HALF[b][2] for b in BODIES])
+    centres = jnp.concatenate([xy, z[:, None]], axis=1)
+    qpos = init.qpos
+    for k, adr in enumerate(self._qpos):
+      qpos = set_free_pose(qpos, adr, centres[k], transforms.yaw_quat(yaw[k]))
+    return qpos, centres, yaw
+
+
+@register
+class PickAndLiftSmall(ShapesTask):
+  name = "pick_and_lift_small"
+  max_steps = 6
+
+  def fixture_xml(self):
+    return fixtures.marker_xml("goal", "box", f"{TARGET_HALF} {TARGET_HALF} {TARGET_HALF}", "1 0 0 0.3")
 
   def instructions(self, variation):
     s = SHAPES[self.check_variation(variation)]
@@ -108,14 +133,8 @@ class PickAndLiftSmall(Task):
             f"lift the blue {s} up to the target")
 
   def sample(self, rng, variation, init):
-    rng_xy, rng_yaw, rng_goal, rng_h = jax.random.split(rng, 4)
-    xy = placement.sample_separated(rng_xy, len(BODIES), SPAWN_LOW, SPAWN_HIGH, 0.1)
-    yaw = jax.random.uniform(rng_yaw, (len(BODIES),), minval=-jnp.pi, maxval=jnp.pi)
-    z = TABLE_Z + jnp.array([PROXY_HALF[b][2] for b in BODIES])
-    centres = jnp.concatenate([xy, z[:, None]], axis=1)
-    qpos = init.qpos
-    for k, adr in enumerate(self._qpos):
-      qpos = set_free_pose(qpos, adr, centres[k], transforms.yaw_quat(yaw[k]))
+    rng_shapes, rng_goal, rng_h = jax.random.split(rng, 3)
+    qpos, centres, yaw = self.place_shapes(rng_shapes, init, SPAWN_LOW, SPAWN_HIGH, 0.1)
     goal_xy = jax.random.uniform(rng_goal, (2,), minval=jnp.array(SPAWN_LOW), maxval=jnp.array(SPAWN_HIGH))
     goal = jnp.append(goal_xy, TABLE_Z + jax.random.uniform(rng_h, (), minval=0.21, maxval=0.26))
     return init.replace(qpos=qpos, body_pos=init.body_pos.at[self.scene.body_id("goal")].set(goal),

@@ -21,11 +21,10 @@ from flax import struct
 
 from mjx_instruct.sim import transforms
 from mjx_instruct.sim.collision_groups import CONTYPE, collision_attrs
-from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
-from mjx_instruct.tasks import placement
-from mjx_instruct.tasks.base import Task, action, grasp_yaw, pad_plan, place_body, set_free_pose
+from mjx_instruct.sim.scene import TABLE_Z
+from mjx_instruct.tasks.base import action, grasp_yaw, pad_plan, place_body
 from mjx_instruct.tasks.registry import register
-from mjx_instruct.tasks.suite.pick_and_lift_small import BODIES, GRASP_HEIGHT, PROXY_HALF, SHAPES, shape_xml
+from mjx_instruct.tasks.suite.pick_and_lift_small import GRASP_HEIGHT, SHAPES, ShapesTask
 
 SORTER_HALF = 0.05
 PLATE_TOP, PLATE_HALF = 0.083, 0.003
@@ -81,19 +80,12 @@ class SorterState:
 
 
 @register
-class PlaceShapeInShapeSorter(Task):
+class PlaceShapeInShapeSorter(ShapesTask):
   name = "place_shape_in_shape_sorter"
-  variation_count = len(SHAPES)
   max_steps = 4
 
-  def objects(self):
-    return SceneObjects(worldbody=_sorter_xml() + "".join(shape_xml(b) for b in BODIES),
-                        graspables=tuple(Graspable(b, f"{b}_grasp") for b in BODIES), max_geom_pairs=12)
-
-  def setup(self, scene):
-    super().setup(scene)
-    self._qpos = [scene.joint_qpos(b) for b in BODIES]
-    self._bodies = jnp.array([scene.body_id(b) for b in BODIES])
+  def fixture_xml(self):
+    return _sorter_xml()
 
   def instructions(self, variation):
     s = SHAPES[self.check_variation(variation)]
@@ -101,14 +93,8 @@ class PlaceShapeInShapeSorter(Task):
             f"place the {s} into its slot in the shape sorter", f"slot the {s} into the shape sorter")
 
   def sample(self, rng, variation, init):
-    rng_xy, rng_yaw, rng_sorter, rng_sorter_yaw = jax.random.split(rng, 4)
-    xy = placement.sample_separated(rng_xy, len(BODIES), SPAWN_LOW, SPAWN_HIGH, 0.08)
-    yaw = jax.random.uniform(rng_yaw, (len(BODIES),), minval=-jnp.pi, maxval=jnp.pi)
-    z = TABLE_Z + jnp.array([PROXY_HALF[b][2] for b in BODIES])
-    centres = jnp.concatenate([xy, z[:, None]], axis=1)
-    qpos = init.qpos
-    for k, adr in enumerate(self._qpos):
-      qpos = set_free_pose(qpos, adr, centres[k], transforms.yaw_quat(yaw[k]))
+    rng_shapes, rng_sorter, rng_sorter_yaw = jax.random.split(rng, 3)
+    qpos, centres, yaw = self.place_shapes(rng_shapes, init, SPAWN_LOW, SPAWN_HIGH, 0.08)
     sorter_xy = jax.random.uniform(rng_sorter, (2,), minval=jnp.array(SORTER_LOW), maxval=jnp.array(SORTER_HIGH))
     sorter_yaw = jax.random.uniform(rng_sorter_yaw, (), minval=-MAX_SORTER_YAW, maxval=MAX_SORTER_YAW)
     sorter = jnp.append(sorter_xy, TABLE_Z)

@@ -24,11 +24,10 @@ import xml.etree.ElementTree as ET
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
-from mjx_instruct.sim.collision_groups import CONAFFINITY, CONTYPE, collision_attrs
+from mjx_instruct.sim.collision_groups import CONAFFINITY, CONTYPE
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks.base import Task, action, grasp_yaw, pad_plan, place_body, set_free_pose
 from mjx_instruct.tasks.registry import register

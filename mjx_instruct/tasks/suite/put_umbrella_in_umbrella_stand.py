@@ -20,9 +20,9 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
+from mjx_instruct.sim.scene import TABLE_Z
 from mjx_instruct.tasks import fixtures
-from mjx_instruct.tasks.base import Task, action, pad_plan, place_body, set_free_pose
+from mjx_instruct.tasks.base import action, pad_plan, place_body, set_free_pose
 from mjx_instruct.tasks.registry import register
 from mjx_instruct.tasks.suite import take_umbrella_out_of_umbrella_stand as take
 
@@ -60,19 +60,10 @@ def lying_frame(heading):
 
 
 @register
-class PutUmbrellaInUmbrellaStand(Task):
+class PutUmbrellaInUmbrellaStand(take.UmbrellaScene):
   name = "put_umbrella_in_umbrella_stand"
   variation_count = 1
   max_steps = 5
-
-  def objects(self):
-    return SceneObjects(worldbody=take._stand_xml() + take._umbrella_xml(),
-                        graspables=(Graspable("umbrella", "umbrella_grasp"),))
-
-  def setup(self, scene):
-    super().setup(scene)
-    self._qpos = scene.joint_qpos("umbrella")
-    self._tip = scene.site_id("umbrella_tip")
 
   def instructions(self, variation):
     self.check_variation(variation)

@@ -76,11 +76,8 @@ class UmbrellaState:
   stand: jax.Array   # (3,) stand centre on the table
 
 
-@register
-class TakeUmbrellaOutOfUmbrellaStand(Task):
-  name = "take_umbrella_out_of_umbrella_stand"
-  variation_count = 1
-  max_steps = 5
+class UmbrellaScene(Task):
+  """The stand and the umbrella, shared with `put_umbrella_in_umbrella_stand`."""
 
   def objects(self):
     return SceneObjects(worldbody=_stand_xml() + _umbrella_xml(), graspables=(Graspable("umbrella", "umbrella_grasp"),))
@@ -89,6 +86,13 @@ class TakeUmbrellaOutOfUmbrellaStand(Task):
     super().setup(scene)
     self._qpos = scene.joint_qpos("umbrella")
     self._tip = scene.site_id("umbrella_tip")
+
+
+@register
+class TakeUmbrellaOutOfUmbrellaStand(UmbrellaScene):
+  name = "take_umbrella_out_of_umbrella_stand"
+  variation_count = 1
+  max_steps = 5
 
   def instructions(self, variation):
     self.check_variation(variation)

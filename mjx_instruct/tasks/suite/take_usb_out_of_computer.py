@@ -72,8 +72,16 @@ def usb_xml() -> str:
           f'<site name="usb_tip" pos="{2 * px} 0 0" size="0.003" rgba="0 0 0 0" group="4"/></body>')
 
 
-def usb_objects() -> SceneObjects:
-  return SceneObjects(worldbody=computer_xml() + usb_xml(), graspables=(Graspable("usb", "usb_grasp"),))
+class UsbScene(Task):
+  """The computer and the stick, shared with `insert_usb_in_computer`."""
+
+  def objects(self):
+    return SceneObjects(worldbody=computer_xml() + usb_xml(), graspables=(Graspable("usb", "usb_grasp"),))
+
+  def setup(self, scene):
+    super().setup(scene)
+    self._qpos = scene.joint_qpos("usb")
+    self._tip = scene.site_id("usb_tip")
 
 
 @struct.dataclass
@@ -83,18 +91,10 @@ class UsbState:
 
 
 @register
-class TakeUsbOutOfComputer(Task):
+class TakeUsbOutOfComputer(UsbScene):
   name = "take_usb_out_of_computer"
   variation_count = 1
   max_steps = 3
-
-  def objects(self):
-    return usb_objects()
-
-  def setup(self, scene):
-    super().setup(scene)
-    self._qpos = scene.joint_qpos("usb")
-    self._tip = scene.site_id("usb_tip")
 
   def instructions(self, variation):
     self.check_variation(variation)

@@ -239,45 +239,65 @@ class WindowLoader:
 
   def _next_host(self) -> dict:
     """One local batch of numpy arrays."""
-    b, h = self.local_batch, self.history
-    task_of_slot = self._rng.choice(len(self.sources), size=b, p=self._weights)
-    first = self.sources[0]
-    out = {}
-    if self.per_step_key is not None:
-      per_step = first.per_step[self.per_step_key]
-      out[self.per_step_key] = np.zeros((b, h) + tuple(per_step.shape[2:]), per_step.dtype)
-    out.update({
-        "tokens": np.zeros((b, first.tokens.shape[1]), np.int32),
-        "padding_mask": np.zeros((b, first.padding_mask.shape[1]), np.float32),
-        "proprio": np.zeros((b, h, first.proprio.shape[2]), np.float32),
-        "prev_actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
-        "actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
-        "step_mask": np.zeros((b, h), np.float32),
-        **{k: np.zeros(b, np.int32) for k in ("task_id", "variation", "episode", "step")},
-    })
-    offsets = np.arange(h) - (h - 1)
-    for t, (source, stream) in enumerate(zip(self.sources, self._streams)):
+    task_of_slot = self._rng.choice(len(self.sources), size=self.local_batch, p=self._weights)
+    episode, step = np.zeros(self.local_batch, np.int64), np.zeros(self.local_batch, np.int64)
+    for t, stream in enumerate(self._streams):
       slots = np.flatnonzero(task_of_slot == t)
-      if not len(slots):
-        continue
-      episode, step = stream.take(self._rng, len(slots))
-      steps = step[:, None] + offsets[None, :]           # [n, h], right-aligned on step t
-      valid = steps >= 0
-      clipped, prev = np.maximum(steps, 0), np.maximum(steps - 1, 0)
-      e = episode[:, None]
-      mask = valid.astype(np.float32)
-      if self.per_step_key is not None:
-        data = _gather(source.per_step[self.per_step_key], e, clipped)
-        data[~valid] = 0
-        out[self.per_step_key][slots] = data
-      out["proprio"][slots] = _gather(source.proprio, e, clipped) * mask[..., None]
-      out["actions"][slots] = _gather(source.actions, e, clipped) * mask[..., None]
-      out["prev_actions"][slots] = _gather(source.actions, e, prev) * (steps >= 1)[..., None]
-      out["step_mask"][slots] = mask
-      out["tokens"][slots] = np.asarray(source.tokens)[episode]
-      out["padding_mask"][slots] = np.asarray(source.padding_mask)[episode]
-      out["variation"][slots] = np.asarray(source.variation)[episode]
-      out["task_id"][slots] = source.task_id
-      out["episode"][slots] = episode
-      out["step"][slots] = step
-    return out
+      if len(slots):
+        episode[slots], step[slots] = stream.take(self._rng, len(slots))
+    return assemble_windows(self.sources, task_of_slot, episode, step, self.history)
+
+
+def assemble_windows(sources: Sequence[TaskSource], source_of: np.ndarray, episode: np.ndarray, step: np.ndarray,
+                     history: int, table_offsets: np.ndarray | None = None) -> dict:
+  """The batch of windows ending at (sources[source_of[i]], episode[i], step[i]) for each row i (numpy).
+
+  With `table_offsets` (where each source's [N, S] steps start in one concatenated per-step table), the
+  per-step data is replaced by "table_rows" int32 [B, h] into that table (-1 before the episode start).
+  """
+  b, h = len(source_of), history
+  first = sources[0]
+  key = first.per_step_key
+  out = {}
+  if table_offsets is not None:
+    out["table_rows"] = np.full((b, h), -1, np.int32)
+  elif key is not None:
+    per_step = first.per_step[key]
+    out[key] = np.zeros((b, h) + tuple(per_step.shape[2:]), per_step.dtype)
+  out.update({
+      "tokens": np.zeros((b, first.tokens.shape[1]), np.int32),
+      "padding_mask": np.zeros((b, first.padding_mask.shape[1]), np.float32),
+      "proprio": np.zeros((b, h, first.proprio.shape[2]), np.float32),
+      "prev_actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
+      "actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
+      "step_mask": np.zeros((b, h), np.float32),
+      **{k: np.zeros(b, np.int32) for k in ("task_id", "variation", "episode", "step")},
+  })
+  offsets = np.arange(h) - (h - 1)
+  for t in np.unique(source_of):
+    source = sources[t]
+    slots = np.flatnonzero(source_of == t)
+    episodes, ends = episode[slots], step[slots]
+    steps = ends[:, None] + offsets[None, :]           # [n, h], right-aligned on the window's last step
+    valid = steps >= 0
+    clipped, prev = np.maximum(steps, 0), np.maximum(steps - 1, 0)
+    e = episodes[:, None]
+    mask = valid.astype(np.float32)
+    if table_offsets is not None:
+      rows = table_offsets[t] + e * source.per_step[key].shape[1] + clipped
+      out["table_rows"][slots] = np.where(valid, rows, -1)
+    elif key is not None:
+      data = _gather(source.per_step[key], e, clipped)
+      data[~valid] = 0
+      out[key][slots] = data
+    out["proprio"][slots] = _gather(source.proprio, e, clipped) * mask[..., None]
+    out["actions"][slots] = _gather(source.actions, e, clipped) * mask[..., None]
+    out["prev_actions"][slots] = _gather(source.actions, e, prev) * (steps >= 1)[..., None]
+    out["step_mask"][slots] = mask
+    out["tokens"][slots] = np.asarray(source.tokens)[episodes]
+    out["padding_mask"][slots] = np.asarray(source.padding_mask)[episodes]
+    out["variation"][slots] = np.asarray(source.variation)[episodes]
+    out["task_id"][slots] = source.task_id
+    out["episode"][slots] = episodes
+    out["step"][slots] = ends
+  return out

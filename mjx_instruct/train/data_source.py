@@ -25,13 +25,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from mjx_instruct.data.loader import TaskSource
-
-
-def _gather(array, episodes: np.ndarray, steps: np.ndarray) -> np.ndarray:
-  if hasattr(array, "gather"):  # store.ChunkedArray: memory-mapped, gathers only what it needs
-    return array.gather(episodes, steps)
-  return np.asarray(array[episodes, steps])
+from mjx_instruct.data.loader import TaskSource, assemble_windows
 
 
 class WindowSampler:
@@ -84,48 +78,8 @@ class WindowSampler:
   def windows(self, ids: np.ndarray, table_rows: bool = False) -> dict[str, np.ndarray]:
     """Windows `ids`. table_rows: instead of the per-step data, "table_rows" int32 [B, T] into
     feature_table() (-1 before the episode start), so the data can stay on the device."""
-    b, h = len(ids), self.context
-    first = self.sources[0]
-    per_step = first.per_step[self.per_step_key]
-    data_key = "table_rows" if table_rows else self.per_step_key
-    out = {
-        data_key: (np.full((b, h), -1, np.int32) if table_rows
-                   else np.zeros((b, h) + tuple(per_step.shape[2:]), per_step.dtype)),
-        "tokens": np.zeros((b, first.tokens.shape[1]), np.int32),
-        "padding_mask": np.zeros((b, first.padding_mask.shape[1]), np.float32),
-        "proprio": np.zeros((b, h, first.proprio.shape[2]), np.float32),
-        "prev_actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
-        "actions": np.zeros((b, h, first.actions.shape[2]), np.float32),
-        "step_mask": np.zeros((b, h), np.float32),
-        **{k: np.zeros(b, np.int32) for k in ("task_id", "variation", "episode", "step")},
-    }
-    offsets = np.arange(h) - (h - 1)
-    source_of = self.window_source[ids]
-    for i in np.unique(source_of):
-      source = self.sources[i]
-      slots = np.flatnonzero(source_of == i)
-      episode, step = self.window_episode[ids[slots]], self.window_step[ids[slots]]
-      steps = step[:, None] + offsets[None, :]
-      valid = steps >= 0
-      mask = valid.astype(np.float32)
-      clipped, e = np.maximum(steps, 0), episode[:, None]
-      if table_rows:
-        rows = self.table_offsets[i] + e * source.per_step[self.per_step_key].shape[1] + clipped
-        out["table_rows"][slots] = np.where(valid, rows, -1)
-      else:
-        data = _gather(source.per_step[self.per_step_key], e, clipped)
-        out[self.per_step_key][slots] = data * valid.reshape(valid.shape + (1,) * (data.ndim - 2)).astype(data.dtype)
-      out["proprio"][slots] = _gather(source.proprio, e, clipped) * mask[..., None]
-      out["actions"][slots] = _gather(source.actions, e, clipped) * mask[..., None]
-      out["prev_actions"][slots] = _gather(source.actions, e, np.maximum(steps - 1, 0)) * (steps >= 1)[..., None]
-      out["step_mask"][slots] = mask
-      out["tokens"][slots] = np.asarray(source.tokens)[episode]
-      out["padding_mask"][slots] = np.asarray(source.padding_mask)[episode]
-      out["variation"][slots] = np.asarray(source.variation)[episode]
-      out["task_id"][slots] = source.task_id
-      out["episode"][slots] = episode
-      out["step"][slots] = step
-    return out
+    return assemble_windows(self.sources, self.window_source[ids], self.window_episode[ids], self.window_step[ids],
+                            self.context, self.table_offsets if table_rows else None)
 
   def sequential_batches(self, batch_size: int, table_rows: bool = False) -> Iterator[dict[str, np.ndarray]]:
     """Every window once, in order, batch_size at a time; the last batch is padded with all-masked rows."""

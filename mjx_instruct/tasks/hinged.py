@@ -31,11 +31,14 @@ def _fmt(values) -> str:
   return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
 
 
-def box_geom(half, pos, rgba: str, kind: str = "visual", name: str | None = None, mass: float | None = None) -> str:
-  """One box geom; `kind` is a collision kind of `collision_attrs`. A part's mass sits on its colliding panel."""
+def box_geom(half, pos, rgba: str, kind: str = "visual", name: str | None = None, mass: float | None = None,
+             euler=None) -> str:
+  """One box geom, turned by `euler` (rad, MuJoCo's xyz order) if given; `kind` is a collision kind of
+  `collision_attrs`. A part's mass sits on its colliding panel."""
   named = f'name="{name}" ' if name else ""
   weight = f'mass="{mass}" ' if mass is not None else 'mass="0" '
-  return (f'<geom {named}type="box" size="{_fmt(half)}" pos="{_fmt(pos)}" rgba="{rgba}" {weight}'
+  turned = f'euler="{_fmt(euler)}" ' if euler is not None else ""
+  return (f'<geom {named}type="box" size="{_fmt(half)}" pos="{_fmt(pos)}" {turned}rgba="{rgba}" {weight}'
           f'{collision_attrs(kind)}/>')
 
 
@@ -63,16 +66,17 @@ def handle_xml(name: str, center, bar_half, standoff, grasp=None, rgba: str = "0
 
 
 def hinged_body_xml(name: str, pivot, axis, range_rad, geoms: str, damping: float = 1.0,
-                    extra: str = "") -> str:
+                    extra: str = "", frictionloss: float = 0.0) -> str:
   """Body `name` on hinge joint `name` through `pivot` (fixture frame) about `axis`, holding `geoms`.
 
   range_rad: (low, high) joint limits; positive angles turn the part about `axis` by the right-hand rule.
-  `extra` is appended inside the body (e.g. sites).
+  `extra` is appended inside the body (e.g. sites). frictionloss (N m): a stiff hinge that holds the part
+  wherever gravity's torque is smaller.
   """
   low, high = range_rad
   return (f'<body name="{name}" pos="{_fmt(pivot)}">'
           f'<joint name="{name}" type="hinge" axis="{_fmt(axis)}" range="{low:.6g} {high:.6g}" damping="{damping}" '
-          f'armature="0.01" solreflimit="0.005 1"/>'
+          f'frictionloss="{frictionloss}" armature="0.01" solreflimit="0.005 1"/>'
           f'{geoms}{extra}</body>')
 
 

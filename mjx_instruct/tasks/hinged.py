@@ -71,12 +71,15 @@ def hinged_body_xml(name: str, pivot, axis, range_rad, geoms: str, damping: floa
 
   range_rad: (low, high) joint limits; positive angles turn the part about `axis` by the right-hand rule.
   `extra` is appended inside the body (e.g. sites). frictionloss (N m): a stiff hinge that holds the part
-  wherever gravity's torque is smaller.
+  wherever gravity's torque is smaller; its constraint is made hard (solref/solimp), as MuJoCo's soft default
+  lets a held part sink about a degree a second.
   """
   low, high = range_rad
+  friction = (f'frictionloss="{frictionloss}" solreffriction="0.01 1" solimpfriction="0.99 0.999 0.001" '
+              if frictionloss else "")
   return (f'<body name="{name}" pos="{_fmt(pivot)}">'
           f'<joint name="{name}" type="hinge" axis="{_fmt(axis)}" range="{low:.6g} {high:.6g}" damping="{damping}" '
-          f'frictionloss="{frictionloss}" armature="0.01" solreflimit="0.005 1"/>'
+          f'{friction}armature="0.01" solreflimit="0.005 1"/>'
           f'{geoms}{extra}</body>')
 
 

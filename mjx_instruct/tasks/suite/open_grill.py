@@ -40,16 +40,6 @@ OPENED = np.radians(50.0)
 ARC = np.radians([20.0, 40.0, 58.0])
 
 
-def lid_body_xml(geoms: str) -> str:
-  """The lid's body and hinge `grill_lid` holding `geoms`. The hinge's friction is made stiff (solref/solimp) so
-  the held lid does not creep down under its weight (MuJoCo's soft default lets it sink ~1 degree a second)."""
-  pivot = " ".join(f"{v:.6g}" for v in LID_PIVOT)
-  return (f'<body name="grill_lid" pos="{pivot}">'
-          f'<joint name="grill_lid" type="hinge" axis="0 1 0" range="0 {RANGE:.6g}" damping="1" '
-          f'frictionloss="{LID_FRICTION}" solreffriction="0.01 1" solimpfriction="0.99 0.999 0.001" armature="0.01" '
-          f'solreflimit="0.005 1"/>{geoms}</body>')
-
-
 def handle_xml() -> str:
   """The handle bar across the lid's front (articulated collision, geom `grill_lid_handle`) on two drawn posts,
   and the grasp site `grill_lid_handle` near its left end."""
@@ -77,7 +67,9 @@ def grill_xml() -> str:
          + hinged.box_geom(LID_HALF * [0.8, 0.9, 0.3], lid_center + [0, 0, LID_HALF[2] * 1.25], red)     # domed top
          + hinged.box_geom((0.002, 0.03, 0.012), lid_center - [LID_HALF[0], 0, -0.015], steel)          # thermometer
          + handle_xml())
-  return f'<body name="grill" pos="0.25 0 {TABLE_Z}">{body}{lid_body_xml(lid)}</body>'
+  lid = hinged.hinged_body_xml("grill_lid", LID_PIVOT, hinged.LidTask.AXIS, (0.0, RANGE), lid,
+                               frictionloss=LID_FRICTION)
+  return f'<body name="grill" pos="0.25 0 {TABLE_Z}">{body}{lid}</body>'
 
 
 class Grill(hinged.LidTask):

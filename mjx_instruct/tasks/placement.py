@@ -33,7 +33,9 @@ def sample_separated(rng, count: int, low, high, min_distance: float, avoid=None
 
 
 def sample_distinct(rng, count: int, num_choices: int, exclude):
-  """`count` distinct integers in [0, num_choices) other than `exclude` (a traced int)."""
+  """`count` distinct integers in [0, num_choices) other than `exclude` (a traced int, or an array of them;
+  entries outside the range exclude nothing)."""
   scores = jax.random.uniform(rng, (num_choices,))
-  scores = jnp.where(jnp.arange(num_choices) == exclude, -1.0, scores)
+  excluded = jnp.any(jnp.arange(num_choices)[:, None] == jnp.atleast_1d(exclude)[None, :], axis=1)
+  scores = jnp.where(excluded, -1.0, scores)
   return jnp.argsort(-scores)[:count]

@@ -27,7 +27,8 @@ from mjx_instruct.tasks import fixtures
 from mjx_instruct.tasks.base import Task, action, pad_plan, place_body
 
 
-def _fmt(values) -> str:
+def mjcf_values(values) -> str:
+  """Numbers as an MJCF attribute value: "x y z"."""
   return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
 
 
@@ -37,14 +38,14 @@ def box_geom(half, pos, rgba: str, kind: str = "visual", name: str | None = None
   `collision_attrs`. A part's mass sits on its colliding panel."""
   named = f'name="{name}" ' if name else ""
   weight = f'mass="{mass}" ' if mass is not None else 'mass="0" '
-  turned = f'euler="{_fmt(euler)}" ' if euler is not None else ""
-  return (f'<geom {named}type="box" size="{_fmt(half)}" pos="{_fmt(pos)}" {turned}rgba="{rgba}" {weight}'
+  turned = f'euler="{mjcf_values(euler)}" ' if euler is not None else ""
+  return (f'<geom {named}type="box" size="{mjcf_values(half)}" pos="{mjcf_values(pos)}" {turned}rgba="{rgba}" {weight}'
           f'{collision_attrs(kind)}/>')
 
 
 def site_xml(name: str, pos) -> str:
   """An invisible site, e.g. the grasp site of a `Graspable` part."""
-  return f'<site name="{name}" pos="{_fmt(pos)}" size="0.005" rgba="0 0 0 0" group="4"/>'
+  return f'<site name="{name}" pos="{mjcf_values(pos)}" size="0.005" rgba="0 0 0 0" group="4"/>'
 
 
 def handle_xml(name: str, center, bar_half, standoff, grasp=None, rgba: str = "0.15 0.15 0.15 1") -> str:
@@ -77,8 +78,9 @@ def hinged_body_xml(name: str, pivot, axis, range_rad, geoms: str, damping: floa
   low, high = range_rad
   friction = (f'frictionloss="{frictionloss}" solreffriction="0.01 1" solimpfriction="0.99 0.999 0.001" '
               if frictionloss else "")
-  return (f'<body name="{name}" pos="{_fmt(pivot)}">'
-          f'<joint name="{name}" type="hinge" axis="{_fmt(axis)}" range="{low:.6g} {high:.6g}" damping="{damping}" '
+  return (f'<body name="{name}" pos="{mjcf_values(pivot)}">'
+          f'<joint name="{name}" type="hinge" axis="{mjcf_values(axis)}" range="{low:.6g} {high:.6g}" '
+          f'damping="{damping}" '
           f'{friction}armature="0.01" solreflimit="0.005 1"/>'
           f'{geoms}{extra}</body>')
 
@@ -142,7 +144,8 @@ def grasp_and_swing(frame: HingeFrame, grasp, closing, arc, pregrasp: float = 0.
   return steps + arc_actions(frame, grasp, quat, jnp.asarray(arc), 0.0)
 
 
-def push_around(frame: HingeFrame, touch, quat, start, angles, via=(), lead: float = np.radians(5.0)) -> list[jax.Array]:
+def push_around(frame: HingeFrame, touch, quat, start, angles, via=(),
+                lead: float = np.radians(5.0)) -> list[jax.Array]:
   """A closed hand that pushes a panel round its hinge.
 
   touch (3,), quat (4,): the TCP pose touching the panel's face with the panel shut (angle 0);

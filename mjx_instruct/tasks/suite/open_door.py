@@ -99,13 +99,10 @@ APPROACH_PITCH = np.pi / 4        # the hand points at the door, tilted this far
 PREGRASP = 0.09                   # RLBench's first waypoint: 9 cm in front of the handle
 
 
-def _vec(values) -> str:
-  return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
-
-
-def _latch_box(name: str, half, pos, collision: str) -> str:
+def latch_box(name: str, half, pos, collision: str) -> str:
   """A massless box of the latch (bolt or keeper) with explicit collision attributes."""
-  return (f'<geom name="{name}" type="box" size="{_vec(half)}" pos="{_vec(pos)}" rgba="0.6 0.61 0.64 1" mass="0" '
+  return (f'<geom name="{name}" type="box" size="{hinged.mjcf_values(half)}" pos="{hinged.mjcf_values(pos)}" '
+          f'rgba="0.6 0.61 0.64 1" mass="0" '
           f'{collision}/>')
 
 
@@ -119,12 +116,12 @@ def lever_xml() -> str:
   geoms = (
       hinged.box_geom(bar_half, bar_center, metal, "articulated", name="door_lever_handle")
       + hinged.box_geom((LEVER_STANDOFF / 2, 0.006, 0.006), (-LEVER_STANDOFF / 2, 0, 0), metal)   # spindle
-      + _latch_box("door_bolt", BOLT_HALF, bolt_center, BOLT_COLLISION)
+      + latch_box("door_bolt", BOLT_HALF, bolt_center, BOLT_COLLISION)
       + hinged.site_xml("door_lever_handle", (-LEVER_STANDOFF, -LEVER_GRASP, 0.0)))
   # The lever's mass sits on its spindle (gravity would press an unbalanced lever down by itself), and a
   # weak spring holds it up, as a real lever's return spring does.
-  return (f'<body name="door_lever" pos="{_vec(LEVER_ORIGIN)}">'
-          f'<joint name="door_lever" type="hinge" axis="{_vec(LEVER_AXIS)}" range="0 {LEVER_RANGE:.6g}" '
+  return (f'<body name="door_lever" pos="{hinged.mjcf_values(LEVER_ORIGIN)}">'
+          f'<joint name="door_lever" type="hinge" axis="{hinged.mjcf_values(LEVER_AXIS)}" range="0 {LEVER_RANGE:.6g}" '
           f'stiffness="2" damping="0.3" armature="0.002" solreflimit="0.005 1"/>'
           f'<inertial pos="0 0 0" mass="0.1" diaginertia="1e-4 1e-4 1e-4"/>{geoms}</body>')
 
@@ -152,7 +149,7 @@ def door_xml(locked: bool = True) -> str:
   for name, x, z in [("door_keeper", (wall, wall + KEEPER_DEPTH), (LEVER_HEIGHT - 0.03, top)),
                      ("door_keeper_lip", (wall - LIP_DEPTH, wall), (LEVER_HEIGHT + BOLT_HALF[2] + LIP_GAP, top))]:
     lo, hi = np.array([x[0], keeper_y[0], z[0]]), np.array([x[1], keeper_y[1], z[1]])
-    frame += _latch_box(name, (hi - lo) / 2, (hi + lo) / 2, KEEPER_COLLISION if locked else visual)
+    frame += latch_box(name, (hi - lo) / 2, (hi + lo) / 2, KEEPER_COLLISION if locked else visual)
   door_center = np.array([0.0, DOOR_HALF[1], DOOR_BOTTOM + DOOR_HALF[2]])
   door = hinged.box_geom(DOOR_HALF, door_center, wood, "articulated", name="door_panel", mass=DOOR_MASS)
   # Drawn details: two inset panels on the robot's face, hinge knuckles and the lever's rose.

@@ -5,6 +5,8 @@ and the instructions are complete. A task's test file supplies only its wrong be
     def wrong_plan(env, state): ...            # one episode's (max_steps, 8) actions that must fail
     test_expert, test_wrong_behaviour, test_instructions = task_tests("my_task", wrong_plan)
 
+(further wrong plans go after the first: task_tests("my_task", wrong_plan, stop_short_plan)).
+
 Compiling an env costs ~30-60 s on CPU, so each task's functions are built once per process and
 shared by its tests (the xdist_group keeps a task's tests on one worker).
 """
@@ -74,17 +76,20 @@ def check_instructions_cover_every_variation(name):
     env.task.instructions(env.variation_count)
 
 
-def task_tests(name, wrong_plan):
-  """The three standard tests of task `name`, grouped on one xdist worker."""
+def task_tests(name, wrong_plan, *more_wrong_plans):
+  """The three standard tests of task `name`, grouped on one xdist worker; test_wrong_behaviour checks
+  `wrong_plan` and each of `more_wrong_plans` (same signature) as its own case."""
   group = pytest.mark.xdist_group(name)
+  plans = (wrong_plan,) + more_wrong_plans
 
   @group
   def test_expert():
     check_expert_succeeds_and_task_starts_unsolved(name)
 
   @group
-  def test_wrong_behaviour():
-    check_wrong_behaviour_fails(name, wrong_plan)
+  @pytest.mark.parametrize("plan", plans, ids=[f"plan{k}" for k in range(len(plans))])
+  def test_wrong_behaviour(plan):
+    check_wrong_behaviour_fails(name, plan)
 
   @group
   def test_instructions():

@@ -1,7 +1,6 @@
 import numpy as np
-import pytest
 
-from task_harness import check_wrong_behaviour_fails, task_tests
+from task_harness import task_tests
 
 from mjx_instruct.tasks.suite import open_door
 
@@ -16,9 +15,4 @@ def stop_short_plan(env, state):
   return env.task.handle_plan(state.info["episode"], open_door.LEVER_RANGE, np.radians([10.0, 20.0]))
 
 
-test_expert, test_wrong_behaviour, test_instructions = task_tests("open_door", wrong_plan)
-
-
-@pytest.mark.xdist_group("open_door")
-def test_stopping_short_fails():
-  check_wrong_behaviour_fails("open_door", stop_short_plan)
+test_expert, test_wrong_behaviour, test_instructions = task_tests("open_door", wrong_plan, stop_short_plan)

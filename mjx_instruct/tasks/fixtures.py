@@ -2,6 +2,7 @@
 
 import jax.numpy as jnp
 
+from mjx_instruct.sim import transforms
 from mjx_instruct.sim.collision_groups import collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z
 
@@ -78,3 +79,9 @@ def pitched_quat(direction, pitch) -> jnp.ndarray:
   d = direction / jnp.linalg.norm(direction)
   up = jnp.array([0.0, 0.0, 1.0])
   return hand_quat(jnp.cos(pitch) * d - jnp.sin(pitch) * up, jnp.cross(d, up))
+
+
+def axial_quat(axis, closing, roll) -> jnp.ndarray:
+  """TCP quaternion facing a knob or crank that turns about `axis` (3,): the hand points along -axis, its fingers
+  close along `closing` (3,), and it is then turned by `roll` rad about `axis` (right-hand rule)."""
+  return transforms.quat_mul(transforms.quat_from_axis_angle(axis, roll), hand_quat(-axis, closing))

@@ -23,7 +23,6 @@ robot, yaw +-10 degrees.
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_instruct.sim import transforms
 from mjx_instruct.sim.scene import TABLE_Z
 from mjx_instruct.tasks import fixtures, hinged
 from mjx_instruct.tasks.base import action, pad_plan
@@ -126,9 +125,9 @@ class ChangeClock(hinged.HingedTask):
     back off."""
     # The TCP stops 7 mm past the crank's centre, so the pads cover more of it (the face does not collide).
     crank, normal = self.to_world(episode, CRANK - GRASP_DEPTH * FACE_NORMAL), self.fixture_dir(episode, FACE_NORMAL)
-    level = fixtures.hand_quat(-normal, self.fixture_dir(episode, FACE_LEFT))
+    left = self.fixture_dir(episode, FACE_LEFT)
     # A clockwise turn seen from the front is a negative turn about the normal, which points at the viewer.
-    rolled = transforms.quat_mul(transforms.quat_from_axis_angle(normal, -turn), level)
+    level, rolled = fixtures.axial_quat(normal, left, 0.0), fixtures.axial_quat(normal, left, -turn)
     return pad_plan([action(crank + PREGRASP * normal, 1.0, quat=level), action(crank, 0.0, quat=level),
                      action(crank, 1.0, quat=rolled), action(crank + PREGRASP * normal, 1.0, quat=rolled)],
                     self.max_steps)

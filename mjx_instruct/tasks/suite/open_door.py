@@ -171,12 +171,15 @@ class Door(hinged.SideDoorTask):
   SPAWN_LOW, SPAWN_HIGH = (0.38, -0.05), (0.44, 0.05)
   MAX_YAW = np.radians(15.0)
   LOCKED = True
+  # The lever (body, grasp site) and its spindle (fixture frame, door shut; positive turns press it down).
+  LEVER, LEVER_GRIP = "door_lever", "door_lever_handle"
+  LEVER_PIVOT, LEVER_AXIS = LEVER_PIVOT, LEVER_AXIS
 
   def fixture_xml(self):
     return door_xml(self.LOCKED)
 
   def objects(self):
-    return SceneObjects(worldbody=self.fixture_xml(), graspables=(Graspable("door_lever", "door_lever_handle"),))
+    return SceneObjects(worldbody=self.fixture_xml(), graspables=(Graspable(self.LEVER, self.LEVER_GRIP),))
 
   def lever_grasp(self, episode):
     """The hand's pose (position, quaternion) holding the lever's bar, and its approach direction, with the
@@ -191,7 +194,7 @@ class Door(hinged.SideDoorTask):
 
   def lever_frame(self, episode):
     """The lever's spindle, world frame, with the door shut."""
-    return hinged.hinge_frame(episode.task.fixture_pos, episode.task.fixture_quat, LEVER_PIVOT, LEVER_AXIS)
+    return hinged.hinge_frame(episode.task.fixture_pos, episode.task.fixture_quat, self.LEVER_PIVOT, self.LEVER_AXIS)
 
   def handle_plan(self, episode, lever_turn: float, door_turns):
     """Grasp the lever's bar, turn the lever by `lever_turn` (rad; 0 skips it), then carry the hand round the

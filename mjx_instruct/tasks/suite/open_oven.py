@@ -14,16 +14,16 @@ gravity lowers the door the rest of the way (RLBench releases at its arc's end a
 door down with the hand).
 """
 
-import jax.numpy as jnp
 import numpy as np
 
-from mjx_instruct.tasks import fixtures, hinged
-from mjx_instruct.tasks.base import action, pad_plan
+from mjx_instruct.tasks import hinged
+from mjx_instruct.tasks.base import pad_plan
 from mjx_instruct.tasks.registry import register
 from mjx_instruct.tasks.suite import turn_oven_on as oven
 
 OPENED = np.radians(80.0)
 ARC = np.radians([20.0, 40.0])
+PREGRASP = 0.06
 BACK_OFF = 0.1
 
 
@@ -45,11 +45,9 @@ class OpenOven(oven.Oven):
 
   def pull_down(self, episode, arc):
     """Grasp the handle from above, carry it round the hinge through the door angles `arc` (rad), let go and
-    back away along the hand's approach axis."""
+    move straight up."""
     s = episode.task
-    quat = fixtures.hand_quat(jnp.asarray(hinged.DOWN), self.fixture_dir(episode, [1.0, 0.0, 0.0]))
-    steps = [action(s.grasp + jnp.array([0.0, 0.0, 0.06]), 1.0, quat=quat), action(s.grasp, 0.0, quat=quat)]
-    steps += hinged.arc_actions(s.hinge, s.grasp, quat, jnp.asarray(arc), 0.0)
+    steps = hinged.grasp_and_swing(s.hinge, s.grasp, self.fixture_dir(episode, [1.0, 0.0, 0.0]), arc, PREGRASP)
     released = steps[-1].at[-1].set(1.0)
     away = released.at[2].add(BACK_OFF)
     return pad_plan(steps + [released, away], self.max_steps)

@@ -29,7 +29,7 @@ the left casement has opened more than 30 degrees (RLBench's test).
 import numpy as np
 
 from mjx_instruct.sim.collision_groups import collision_attrs
-from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
+from mjx_instruct.sim.scene import TABLE_Z
 from mjx_instruct.tasks import hinged
 from mjx_instruct.tasks.registry import register
 from mjx_instruct.tasks.suite import open_door
@@ -148,16 +148,11 @@ class Window(open_door.Door):
   GRASP = GRASP
   SPAWN_LOW, SPAWN_HIGH = (0.38, -0.11), (0.44, -0.01)
   MAX_YAW = np.radians(15.0)
+  LEVER, LEVER_GRIP = "left_handle", "left_handle_grip"
+  LEVER_PIVOT, LEVER_AXIS = LEVER_PIVOT, LEVER_AXIS
 
   def fixture_xml(self):
     return window_xml(self.LOCKED)
-
-  def objects(self):
-    return SceneObjects(worldbody=self.fixture_xml(), graspables=(Graspable("left_handle", "left_handle_grip"),))
-
-  def lever_frame(self, episode):
-    """The lever's spindle, world frame, with the casement shut."""
-    return hinged.hinge_frame(episode.task.fixture_pos, episode.task.fixture_quat, LEVER_PIVOT, LEVER_AXIS)
 
 
 @register

@@ -22,7 +22,6 @@ import dataclasses
 
 import numpy as np
 
-from mjx_instruct.sim import transforms
 from mjx_instruct.sim.scene import TABLE_Z, Graspable
 from mjx_instruct.tasks import fixtures, hinged
 from mjx_instruct.tasks.base import action, pad_plan
@@ -122,9 +121,8 @@ class TurnOvenOn(Oven):
   def turn_knob(self, episode, turn):
     """Grasp the knob along its axis and roll the hand by `turn` (rad, anti-clockwise seen from the front)."""
     knob, normal = self.to_world(episode, KNOB), self.fixture_dir(episode, STRIP_NORMAL)
-    roll = lambda angle: transforms.quat_mul(transforms.quat_from_axis_angle(normal, angle),
-                                             fixtures.hand_quat(-normal, self.fixture_dir(episode, [0.0, 1.0, 0.0])))
+    across = self.fixture_dir(episode, [0.0, 1.0, 0.0])
     # The square knob fits the fingers every quarter turn: grasping a quarter turn back keeps joint 7 off its limit.
-    quat, rolled = roll(-np.pi / 2), roll(turn - np.pi / 2)
+    quat, rolled = (fixtures.axial_quat(normal, across, roll) for roll in (-np.pi / 2, turn - np.pi / 2))
     return pad_plan([action(knob + PREGRASP * normal, 1.0, quat=quat), action(knob, 0.0, quat=quat),
                      action(knob, 0.0, quat=rolled)], self.max_steps)

@@ -3,8 +3,9 @@
 Stages (data flows one way): sim -> tasks -> data -> models -> train -> eval.
 """
 
-from mjx_instruct._platform import configure_xla_flags
+from mjx_instruct._platform import avoid_lapack_cholesky_hang, configure_xla_flags
 
 configure_xla_flags()
+avoid_lapack_cholesky_hang()
 
 __version__ = "0.1.0"

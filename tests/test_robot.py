@@ -44,6 +44,31 @@ def test_joint_limits_and_only_gripper_collides(base_scene):
       m.geom(g).name for g in range(m.ngeom) if m.geom_contype[g] & 2}
 
 
+@pytest.mark.parametrize("q", CONFIGS)
+def test_ik_kinematics_match_mujoco(base_scene, q):
+  """IK's closed-form TCP pose and Jacobian are MuJoCo's (mj_kinematics, mj_jac) for the scene's arm."""
+  m, ids = base_scene.mj_model, base_scene.ids
+  d = mujoco.MjData(m)
+  d.qpos[:7] = q
+  mujoco.mj_kinematics(m, d)
+  mujoco.mj_comPos(m, d)
+  jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+  mujoco.mj_jac(m, d, jacp, jacr, d.site_xpos[ids.tcp_site], ids.hand_body)
+  pos, quat, jac = jax.jit(ik.ArmIK.create(scene.ROBOT_BASE).pose_and_jacobian)(jnp.asarray(q, jnp.float32))
+  np.testing.assert_allclose(np.asarray(pos), d.site_xpos[ids.tcp_site], atol=1e-5)
+  assert abs(np.dot(np.asarray(quat), d.xquat[ids.hand_body])) > 1 - 1e-6  # same rotation (q and -q are)
+  np.testing.assert_allclose(np.asarray(jac), np.concatenate([jacp, jacr])[:, ids.arm_dof], atol=1e-5)
+
+
+def test_spd_solve_matches_numpy():
+  rng = np.random.default_rng(1)
+  jac = rng.normal(size=(6, 7))
+  a = jac @ jac.T + 0.02**2 * np.eye(6)
+  b = rng.normal(size=(6, 3))
+  x = ik.spd_solve(jnp.asarray(a, jnp.float32), jnp.asarray(b, jnp.float32))
+  np.testing.assert_allclose(np.asarray(x), np.linalg.solve(a, b), rtol=1e-3, atol=1e-4)
+
+
 def test_ik_reaches_reachable_targets():
   """Targets from the FK of random in-limit configurations are reachable by construction."""
   arm = ik.ArmIK.create(scene.ROBOT_BASE)

@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import basketball_in_hoop as hoop
-from task_harness import harness, task_tests
+from task_harness import outcome, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -16,10 +15,9 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("basketball_in_hoop", wrong_plan)
 
 
-@pytest.mark.xdist_group("basketball_in_hoop")
+@rollout_test("basketball_in_hoop")
 def test_ball_lands_on_the_table_below_the_rim():
-  env, start, run = harness("basketball_in_hoop")
-  final = run(start, start.info["expert_actions"])
+  env, start, final = outcome("basketball_in_hoop")
   ball = np.asarray(final.data.xpos[:, env.scene.body_id("ball")])
   rim = np.asarray(start.info["episode"].task.rim)
   assert np.all(np.linalg.norm(ball[:, :2] - rim[:, :2], axis=-1) < 0.02)

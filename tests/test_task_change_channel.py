@@ -1,12 +1,8 @@
-import functools
-
-import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import tv_on
-from task_harness import harness, task_tests
+from task_harness import outcome, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -20,10 +16,9 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("change_channel", wrong_plan)
 
 
-@pytest.mark.xdist_group("change_channel")
+@rollout_test("change_channel")
 def test_wrong_plan_presses_the_other_button():
-  env, start, run = harness("change_channel")
-  final = run(start, jax.jit(jax.vmap(functools.partial(wrong_plan, env)))(start))
+  env, start, final = outcome("change_channel", wrong_plan)
   variation = np.asarray(start.info["episode"].variation)
   plus = np.asarray(final.data.qpos[:, env.scene.joint_qpos("remote_plus")]) < -tv_on.PRESS_DEPTH
   minus = np.asarray(final.data.qpos[:, env.scene.joint_qpos("remote_minus")]) < -tv_on.PRESS_DEPTH

@@ -1,9 +1,7 @@
-import jax
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import close_jar
-from task_harness import harness, task_tests
+from task_harness import outcome, plan_for, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -16,13 +14,17 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("close_jar", wrong_plan)
 
 
-@pytest.mark.xdist_group("close_jar")
-def test_lid_left_on_the_jar_without_twisting_is_not_screwed():
-  env, start, run = harness("close_jar")
+@plan_for("close_jar")
+def lid_let_go_untwisted(env, start):
   actions = np.array(start.info["expert_actions"])
   actions[:, -1] = actions[:, -2]   # the seated lid is let go where it was put down
   actions[:, -1, 7] = 1.0
-  final = run(start, jax.numpy.asarray(actions))
+  return actions
+
+
+@rollout_test("close_jar")
+def test_lid_left_on_the_jar_without_twisting_is_not_screwed():
+  env, start, final = outcome("close_jar", lid_let_go_untwisted)
   lid = env.scene.body_id("lid")
   jars = np.asarray(start.info["episode"].task.jars)
   target = np.asarray(start.info["episode"].task.target)

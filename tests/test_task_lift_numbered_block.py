@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import lift_numbered_block as numbered
-from task_harness import EPISODES, harness, task_tests
+from task_harness import PLAN_EPISODES, outcome, plan_for, rollout_test, task_env, task_tests
 
 
 def wrong_plan(env, state):
@@ -14,9 +13,8 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("lift_numbered_block", wrong_plan)
 
 
-@pytest.mark.xdist_group("lift_numbered_block")
 def test_each_block_shows_its_number_as_pips():
-  env = harness("lift_numbered_block")[0]
+  env = task_env("lift_numbered_block")
   m = env.scene.mj_model
   for block, number in zip(numbered.BLOCKS, numbered.NUMBERS):
     body = env.scene.body_id(block)
@@ -24,14 +22,18 @@ def test_each_block_shows_its_number_as_pips():
     assert len(drawn_only) == number
 
 
-@pytest.mark.xdist_group("lift_numbered_block")
-def test_lifting_too_little_fails():
-  """A 10 cm lift holds the right block but misses the region 22.5 cm up."""
-  env, start, run = harness("lift_numbered_block")
+@plan_for("lift_numbered_block")
+def lift_by_10cm(env, start):
   actions = np.array(start.info["expert_actions"])
   actions[:, 2:, 2] -= numbered.LIFT - 0.1
-  final = run(start, actions)
+  return actions
+
+
+@rollout_test("lift_numbered_block")
+def test_lifting_too_little_fails():
+  """A 10 cm lift holds the right block but misses the region 22.5 cm up."""
+  env, start, final = outcome("lift_numbered_block", lift_by_10cm)
   assert not np.any(np.asarray(final.info["success"]))
   held = np.asarray(final.info["gripper"].attached)
   np.testing.assert_array_equal(held, np.asarray(start.info["episode"].variation))
-  assert held.shape == (EPISODES,)
+  assert held.shape == (PLAN_EPISODES,)

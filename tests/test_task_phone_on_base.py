@@ -1,7 +1,6 @@
 import numpy as np
-import pytest
 
-from task_harness import harness, task_tests
+from task_harness import outcome, plan_for, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -12,16 +11,20 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("phone_on_base", wrong_plan)
 
 
-@pytest.mark.xdist_group("phone_on_base")
-def test_handset_dropped_on_a_rail_fails():
-  """Released over a rail, 5.5 cm beside the slot, the handset lands on top of the base: no success."""
-  env, start, run = harness("phone_on_base")
+@plan_for("phone_on_base")
+def handset_dropped_on_a_rail(env, start):
   actions = np.array(start.info["expert_actions"])
   yaw = np.asarray(start.info["episode"].task.yaw)
   side = np.stack([-np.sin(yaw), np.cos(yaw)], axis=-1)
   actions[:, 3:, :2] += 0.055 * side[:, None]
   actions[:, 3:, 2] += 0.035
-  final = run(start, actions)
+  return actions
+
+
+@rollout_test("phone_on_base")
+def test_handset_dropped_on_a_rail_fails():
+  """Released over a rail, 5.5 cm beside the slot, the handset lands on top of the base: no success."""
+  env, start, final = outcome("phone_on_base", handset_dropped_on_a_rail)
   assert not np.any(np.asarray(final.info["success"]))
   phone = env.scene.body_id("phone")
   assert np.all(np.asarray(final.data.xpos[:, phone, 2] - start.info["episode"].task.seat[:, 2]) > 0.02)

@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import pick_and_lift
-from task_harness import EPISODES, harness, task_tests, yaw_of
+from task_harness import EPISODES, outcome, rollout_test, task_tests, yaw_of
 
 
 def wrong_plan(env, state):
@@ -16,11 +15,10 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("pick_and_lift", wrong_plan)
 
 
-@pytest.mark.xdist_group("pick_and_lift")
+@rollout_test("pick_and_lift")
 def test_grasped_block_follows_the_hand():
   """The weld grasp holds: after the lift the target block stays where the hand carries it."""
-  env, start, run = harness("pick_and_lift")
-  final = run(start, start.info["expert_actions"])
+  env, start, final = outcome("pick_and_lift")
   block = env.scene.body_id("target_block")
   tcp = np.asarray(final.data.site_xpos[:, env.scene.ids.tcp_site])
   offset = np.linalg.norm(np.asarray(final.data.xpos[:, block]) - tcp, axis=-1)

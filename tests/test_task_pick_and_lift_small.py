@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import pick_and_lift_small as small
-from task_harness import harness, task_tests
+from task_harness import outcome, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -14,10 +13,9 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("pick_and_lift_small", wrong_plan)
 
 
-@pytest.mark.xdist_group("pick_and_lift_small")
+@rollout_test("pick_and_lift_small")
 def test_only_the_named_shape_leaves_the_table():
-  env, start, run = harness("pick_and_lift_small")
-  final = run(start, start.info["expert_actions"])
+  env, start, final = outcome("pick_and_lift_small")
   bodies = [env.scene.body_id(b) for b in small.BODIES]
   lift = np.asarray(final.data.xpos[:, bodies, 2] - start.data.xpos[:, bodies, 2])  # (episodes, 5)
   named = np.asarray(start.info["episode"].variation)

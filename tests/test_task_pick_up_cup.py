@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import pick_up_cup
-from task_harness import harness, task_tests, yaw_of
+from task_harness import outcome, rollout_test, task_tests, yaw_of
 
 
 def wrong_plan(env, state):
@@ -17,10 +16,9 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("pick_up_cup", wrong_plan)
 
 
-@pytest.mark.xdist_group("pick_up_cup")
+@rollout_test("pick_up_cup")
 def test_cup_stays_upright_in_the_hand_and_the_other_cup_stays_put():
-  env, start, run = harness("pick_up_cup")
-  final = run(start, start.info["expert_actions"])
+  env, start, final = outcome("pick_up_cup")
   cup, other = (env.scene.body_id(c) for c in pick_up_cup.CUPS)
   lift = np.asarray(final.data.xpos[:, cup, 2] - start.data.xpos[:, cup, 2])
   assert np.all(lift > 0.2)

@@ -1,7 +1,6 @@
 import jax.numpy as jnp
-import pytest
 
-from task_harness import harness, task_tests
+from task_harness import task_env, task_tests
 
 
 def wrong_plan(env, state):
@@ -14,9 +13,8 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("push_buttons", wrong_plan)
 
 
-@pytest.mark.xdist_group("push_buttons")
 def test_variations_encode_order_and_count():
-  task = harness("push_buttons")[0].task
+  task = task_env("push_buttons").task
   assert task.variation_count == 200
   lengths = [len(task.colour_names(v)) for v in range(200)]
   assert lengths[:18] == [1] * 18 and lengths[18:22] == [2, 3, 2, 3]

@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import put_knife_on_chopping_board as knife
-from task_harness import harness, task_tests
+from task_harness import outcome, plan_for, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -14,13 +13,17 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("put_knife_on_chopping_board", wrong_plan)
 
 
-@pytest.mark.xdist_group("put_knife_on_chopping_board")
-def test_holding_the_knife_over_the_board_is_not_enough():
-  """Nothing may be grasped at the end: the expert without its final release fails."""
-  env, start, run = harness("put_knife_on_chopping_board")
+@plan_for("put_knife_on_chopping_board")
+def knife_kept_in_hand(env, start):
   actions = np.array(start.info["expert_actions"])
   actions[:, 3:, 7] = 0.0
-  final = run(start, actions)
+  return actions
+
+
+@rollout_test("put_knife_on_chopping_board")
+def test_holding_the_knife_over_the_board_is_not_enough():
+  """Nothing may be grasped at the end: the expert without its final release fails."""
+  env, start, final = outcome("put_knife_on_chopping_board", knife_kept_in_hand)
   assert not np.any(np.asarray(final.info["success"]))
   assert np.all(np.asarray(final.info["gripper"].attached) == 0)
   knife_body = env.scene.body_id("knife")

@@ -1,7 +1,6 @@
 import numpy as np
-import pytest
 
-from task_harness import harness, task_tests
+from task_harness import outcome, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -14,10 +13,9 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("put_rubbish_in_bin", wrong_plan)
 
 
-@pytest.mark.xdist_group("put_rubbish_in_bin")
+@rollout_test("put_rubbish_in_bin")
 def test_rubbish_rests_on_the_bin_floor_released():
-  env, start, run = harness("put_rubbish_in_bin")
-  final = run(start, start.info["expert_actions"])
+  env, start, final = outcome("put_rubbish_in_bin")
   assert np.all(np.asarray(final.info["gripper"].attached) == -1)
   rubbish = env.scene.body_id("rubbish")
   height = np.asarray(final.data.xpos[:, rubbish, 2] - start.info["episode"].task.bin[:, 2])

@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import slide_block_to_target as slide
-from task_harness import harness, task_tests
+from task_harness import outcome, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -16,11 +15,10 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("slide_block_to_target", wrong_plan)
 
 
-@pytest.mark.xdist_group("slide_block_to_target")
+@rollout_test("slide_block_to_target")
 def test_block_slides_on_the_table_without_being_grasped():
   """The expert pushes: nothing is ever attached and the cube stays flat on the table."""
-  env, start, run = harness("slide_block_to_target")
-  final = run(start, start.info["expert_actions"])
+  env, start, final = outcome("slide_block_to_target")
   assert np.all(np.asarray(final.info["gripper"].attached) == -1)
   block = env.scene.body_id("block")
   z = np.asarray(final.data.xpos[:, block, 2])

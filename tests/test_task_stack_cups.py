@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import pick_up_cup, stack_cups
-from task_harness import harness, task_tests
+from task_harness import outcome, plan_for, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -15,13 +14,17 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("stack_cups", wrong_plan)
 
 
-@pytest.mark.xdist_group("stack_cups")
-def test_one_cup_nested_is_not_enough_and_stays_nested():
-  """Stop after the first cup: it stands on the base cup's floor, upright, and the task is not done."""
-  env, start, run = harness("stack_cups")
+@plan_for("stack_cups")
+def first_cup_only(env, start):
   actions = np.array(start.info["expert_actions"])
   actions[:, 5:] = actions[:, 4:5]
-  final = run(start, actions)
+  return actions
+
+
+@rollout_test("stack_cups")
+def test_one_cup_nested_is_not_enough_and_stays_nested():
+  """Stop after the first cup: it stands on the base cup's floor, upright, and the task is not done."""
+  env, start, final = outcome("stack_cups", first_cup_only)
   assert not np.any(np.asarray(final.info["success"]))
   base, cup1 = (env.scene.body_id(c) for c in stack_cups.CUPS[:2])
   offset = np.asarray(final.data.xpos[:, cup1] - final.data.xpos[:, base])

@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import stack_wine
-from task_harness import harness, task_tests
+from task_harness import outcome, plan_for, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -14,13 +13,17 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("stack_wine", wrong_plan)
 
 
-@pytest.mark.xdist_group("stack_wine")
-def test_bottle_left_in_front_of_the_rack_fails():
-  """Stopping the slide after 5 cm leaves the bottle lying outside the slot."""
-  env, start, run = harness("stack_wine")
+@plan_for("stack_wine")
+def slide_stopped_at_5cm(env, start):
   actions = np.array(start.info["expert_actions"])
   actions[:, 4:, 1] -= stack_wine.SLIDE - 0.05
-  final = run(start, actions)
+  return actions
+
+
+@rollout_test("stack_wine")
+def test_bottle_left_in_front_of_the_rack_fails():
+  """Stopping the slide after 5 cm leaves the bottle lying outside the slot."""
+  env, start, final = outcome("stack_wine", slide_stopped_at_5cm)
   assert not np.any(np.asarray(final.info["success"]))
   # The bottle lies roughly along y (it dropped 2 cm to the table): the level grasp turned it over.
   bottle = env.scene.body_id("bottle")

@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import take_lid_off_saucepan as saucepan
-from task_harness import harness, task_tests
+from task_harness import outcome, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -14,13 +13,12 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("take_lid_off_saucepan", wrong_plan)
 
 
-@pytest.mark.xdist_group("take_lid_off_saucepan")
+@rollout_test("take_lid_off_saucepan")
 def test_lid_rests_on_the_pan_until_lifted():
   """At reset the lid sits still on the rim; the expert carries it up with the hand."""
-  env, start, run = harness("take_lid_off_saucepan")
+  env, start, final = outcome("take_lid_off_saucepan")
   knob = env.scene.site_id("lid_knob")
   rest = np.asarray(start.info["episode"].task.knob)
   np.testing.assert_allclose(np.asarray(start.data.site_xpos[:, knob]), rest, atol=2e-3)
-  final = run(start, start.info["expert_actions"])
   rise = np.asarray(final.data.site_xpos[:, knob, 2]) - rest[:, 2]
   np.testing.assert_allclose(rise, saucepan.LIFT, atol=0.01)

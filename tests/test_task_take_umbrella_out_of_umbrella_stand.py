@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import take_umbrella_out_of_umbrella_stand as umbrella
-from task_harness import harness, task_tests
+from task_harness import outcome, plan_for, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -13,12 +12,16 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("take_umbrella_out_of_umbrella_stand", wrong_plan)
 
 
-@pytest.mark.xdist_group("take_umbrella_out_of_umbrella_stand")
-def test_a_short_lift_leaves_the_umbrella_in_the_stand():
-  env, start, run = harness("take_umbrella_out_of_umbrella_stand")
+@plan_for("take_umbrella_out_of_umbrella_stand")
+def lift_by_4cm(env, start):
   actions = np.array(start.info["expert_actions"])
   actions[:, 2:, 2] -= umbrella.LIFT - 0.04
-  final = run(start, actions)
+  return actions
+
+
+@rollout_test("take_umbrella_out_of_umbrella_stand")
+def test_a_short_lift_leaves_the_umbrella_in_the_stand():
+  env, start, final = outcome("take_umbrella_out_of_umbrella_stand", lift_by_4cm)
   assert not np.any(np.asarray(final.info["success"]))
   tip = env.scene.site_id("umbrella_tip")
   rise = np.asarray(final.data.site_xpos[:, tip, 2] - start.data.site_xpos[:, tip, 2])

@@ -1,9 +1,7 @@
-import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import turn_tap
-from task_harness import harness, task_tests
+from task_harness import outcome, plan_for, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -15,13 +13,17 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("turn_tap", wrong_plan)
 
 
-@pytest.mark.xdist_group("turn_tap")
-def test_handle_follows_the_hand_and_a_short_turn_fails():
-  env, start, run = harness("turn_tap")
+@plan_for("turn_tap")
+def turn_by_60_degrees(env, start):
   actions = np.array(start.info["expert_actions"])
   short = turn_tap.START_YAW - np.radians(60.0)
   actions[:, -1, 3:7] = [0.0, np.cos(short / 2), np.sin(short / 2), 0.0]
-  final = run(start, jnp.asarray(actions))
+  return actions
+
+
+@rollout_test("turn_tap")
+def test_handle_follows_the_hand_and_a_short_turn_fails():
+  env, start, final = outcome("turn_tap", turn_by_60_degrees)
   variation = np.asarray(start.info["episode"].variation)
   hinges = np.array([env.scene.joint_qpos(f"{s}_tap") for s in turn_tap.SIDES])
   turned = np.asarray(final.data.qpos)[np.arange(len(variation)), hinges[variation]]

@@ -1,13 +1,9 @@
-import functools
-
-import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.base import action, pad_plan
 from mjx_instruct.tasks.suite import tv_on
-from task_harness import harness, task_tests
+from task_harness import outcome, rollout_test, task_tests
 
 
 def press_in_place(env, state, button):
@@ -27,11 +23,10 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("tv_on", wrong_plan)
 
 
-@pytest.mark.xdist_group("tv_on")
+@rollout_test("tv_on")
 def test_pressing_in_place_moves_the_button():
   """The wrong plan does press the power button: it fails only because the remote does not point at the TV."""
-  env, start, run = harness("tv_on")
-  final = run(start, jax.jit(jax.vmap(functools.partial(wrong_plan, env)))(start))
+  env, start, final = outcome("tv_on", wrong_plan)
   power = env.scene.joint_qpos("remote_power")
   assert np.mean(np.asarray(final.data.qpos[:, power]) < -tv_on.PRESS_DEPTH) >= 0.95
   assert not np.any(np.asarray(final.info["success"]))

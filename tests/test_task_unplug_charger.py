@@ -1,8 +1,7 @@
 import numpy as np
-import pytest
 
 from mjx_instruct.tasks.suite import unplug_charger
-from task_harness import harness, task_tests
+from task_harness import outcome, plan_for, rollout_test, task_tests
 
 
 def wrong_plan(env, state):
@@ -14,13 +13,17 @@ def wrong_plan(env, state):
 test_expert, test_wrong_behaviour, test_instructions = task_tests("unplug_charger", wrong_plan)
 
 
-@pytest.mark.xdist_group("unplug_charger")
-def test_charger_stays_in_the_socket_when_not_gripped():
-  """Going through the motions with the gripper open leaves the charger plugged in."""
-  env, start, run = harness("unplug_charger")
+@plan_for("unplug_charger")
+def gripper_kept_open(env, start):
   actions = np.array(start.info["expert_actions"])
   actions[..., 7] = 1.0
-  final = run(start, actions)
+  return actions
+
+
+@rollout_test("unplug_charger")
+def test_charger_stays_in_the_socket_when_not_gripped():
+  """Going through the motions with the gripper open leaves the charger plugged in."""
+  env, start, final = outcome("unplug_charger", gripper_kept_open)
   charger = env.scene.body_id("charger")
   moved = np.linalg.norm(np.asarray(final.data.xpos[:, charger] - start.data.xpos[:, charger]), axis=-1)
   assert np.max(moved) < 0.002

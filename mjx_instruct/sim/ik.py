@@ -1,16 +1,17 @@
-"""Damped-least-squares inverse kinematics for the arm, on `mjx.jac`.
+"""Damped-least-squares inverse kinematics for the arm, on closed-form kinematics.
 
-IK runs on an arm-only MJX model (same MJCF as the scene's robot, same base pose), so every
-iteration costs a 10-body kinematics pass whatever objects a task adds.
+Forward kinematics and the geometric Jacobian come straight from the arm's DH chain (the same
+numbers the MJCF is written from, see robot.py) as a dozen quaternion products, instead of an
+MJX kinematics pass: MJX walks its body tree level by level, which made each IK solve cost as
+much XLA compile time as a physics step. tests/test_robot.py checks both against MuJoCo
+(`mj_kinematics`, `mj_jac`) on random configurations.
 """
 
 import dataclasses
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
-from mujoco import mjx
 
 from mjx_instruct.sim import robot, transforms
 
@@ -24,31 +25,65 @@ class IKConfig:
   rotation_weight: float = 0.5  # metres of position error worth one radian of rotation error
 
 
+def spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
+  """x with a x = b, for a small symmetric positive-definite a (n, n) and b (n, m).
+
+  Gauss-Jordan elimination, which needs no pivoting on SPD matrices, in n rounds of array ops.
+  `jnp.linalg.solve` would call a batched LAPACK kernel under vmap, and jaxlib 0.10's CPU kernels
+  can deadlock XLA's thread pool (README, "Known hang on CPU").
+  """
+  n = a.shape[0]
+  m = jnp.concatenate([a, b], axis=1)
+  for k in range(n):
+    pivot_row = m[k] / m[k, k]
+    m = (m - m[:, k:k + 1] * pivot_row[None]).at[k].set(pivot_row)
+  return m[:, n:]
+
+
+def _about(axis: int, angle) -> jax.Array:
+  """Unit quaternion (4,) of a rotation by `angle` about coordinate axis 0 (x) or 2 (z)."""
+  half = 0.5 * angle
+  zero = jnp.zeros_like(half)
+  parts = [jnp.cos(half), zero, zero, zero]
+  parts[1 + axis] = jnp.sin(half)
+  return jnp.stack(parts)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class ArmIK:
-  model: mjx.Model
-  hand_body: int
-  tcp_site: int
+  base_pos: tuple[float, float, float]
   config: IKConfig
 
   @classmethod
   def create(cls, base_pos, config: IKConfig = IKConfig()) -> "ArmIK":
-    arm = robot.robot_xml(base_pos)
-    m = mujoco.MjModel.from_xml_string(
-        f"<mujoco><worldbody>{arm.worldbody}</worldbody></mujoco>")
-    return cls(model=mjx.put_model(m), hand_body=m.body(robot.HAND_BODY).id,
-               tcp_site=m.site(robot.TCP_SITE).id, config=config)
+    return cls(base_pos=tuple(float(x) for x in base_pos), config=config)
+
+  def chain(self, q: jax.Array):
+    """World joint anchors (7, 3), joint axes (7, 3), TCP position (3,) and hand quaternion (4,) for q (7,)."""
+    pos = jnp.asarray(self.base_pos, q.dtype)
+    quat = jnp.array([1.0, 0.0, 0.0, 0.0], q.dtype)
+    anchors, axes = [], []
+    for i, (a, d, alpha) in enumerate(robot.DH_PARAMS):
+      link = _about(0, jnp.asarray(alpha, q.dtype))
+      pos = pos + transforms.quat_rotate(quat, transforms.quat_rotate(link, jnp.array([a, 0.0, d], q.dtype)))
+      quat = transforms.quat_mul(transforms.quat_mul(quat, link), _about(2, q[i]))
+      anchors.append(pos)
+      axes.append(transforms.quat_rotate(quat, jnp.array([0.0, 0.0, 1.0], q.dtype)))
+    hand_pos = pos + transforms.quat_rotate(quat, jnp.array([0.0, 0.0, robot.FLANGE_D], q.dtype))
+    hand_quat = transforms.quat_mul(quat, _about(2, jnp.asarray(robot.HAND_YAW, q.dtype)))
+    tcp_pos = hand_pos + transforms.quat_rotate(hand_quat, jnp.array([0.0, 0.0, robot.TCP_OFFSET], q.dtype))
+    return jnp.stack(anchors), jnp.stack(axes), tcp_pos, hand_quat
 
   def tcp_pose(self, q: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """World TCP position (3,) and quaternion (4,) for arm joints q (7,)."""
-    d = self._kinematics(q)
-    return d.site_xpos[self.tcp_site], d.xquat[self.hand_body]
+    """World TCP position (3,) and hand quaternion (4,) for arm joints q (7,)."""
+    _, _, pos, quat = self.chain(q)
+    return pos, quat
 
-  def _kinematics(self, q):
-    d = mjx.make_data(self.model)
-    d = d.replace(qpos=d.qpos.at[:7].set(q))
-    d = mjx.kinematics(self.model, d)
-    return mjx.com_pos(self.model, d)
+  def pose_and_jacobian(self, q: jax.Array):
+    """TCP position (3,), hand quaternion (4,) and the geometric Jacobian (6, 7): rows of linear then
+    angular velocity per joint rate."""
+    anchors, axes, tcp_pos, hand_quat = self.chain(q)
+    return tcp_pos, hand_quat, jnp.concatenate([jnp.cross(axes, tcp_pos - anchors).T, axes.T], axis=0)
 
   def solve(self, q_init, target_pos, target_quat):
     """Joint angles (7,) reaching the TCP pose, and the remaining position (m) / rotation (rad) errors.
@@ -61,25 +96,22 @@ class ArmIK:
     home = jnp.asarray(robot.HOME_QPOS)
     weights = jnp.array([1.0, 1.0, 1.0, cfg.rotation_weight, cfg.rotation_weight, cfg.rotation_weight])
 
-    def errors(d):
-      pos_err = target_pos - d.site_xpos[self.tcp_site]
-      rot_err = transforms.rotation_error(target_quat, d.xquat[self.hand_body])
-      return pos_err, rot_err
+    def errors(pos, quat):
+      return target_pos - pos, transforms.rotation_error(target_quat, quat)
 
     def iteration(q, _):
-      d = self._kinematics(q)
-      pos_err, rot_err = errors(d)
-      jacp, jacr = mjx.jac(self.model, d, d.site_xpos[self.tcp_site], self.hand_body)
-      jac = jnp.concatenate([jacp[:7].T, jacr[:7].T], axis=0) * weights[:, None]   # (6, 7)
+      pos, quat, jac = self.pose_and_jacobian(q)
+      pos_err, rot_err = errors(pos, quat)
+      jac = jac * weights[:, None]                                                 # (6, 7)
       err = jnp.concatenate([pos_err, rot_err]) * weights
       jjt = jac @ jac.T + cfg.damping**2 * jnp.eye(6)
-      pinv = jac.T @ jnp.linalg.solve(jjt, jnp.eye(6))                          # (7, 6)
+      pinv = jac.T @ spd_solve(jjt, jnp.eye(6))                                  # (7, 6)
       dq = pinv @ err + (jnp.eye(7) - pinv @ jac) @ (cfg.posture_gain * (home - q))
       dq = dq * jnp.minimum(1.0, cfg.max_joint_step / (jnp.max(jnp.abs(dq)) + 1e-9))
       return jnp.clip(q + dq, lower, upper), None
 
     q, _ = jax.lax.scan(iteration, q_init, None, length=cfg.iterations)
-    pos_err, rot_err = errors(self._kinematics(q))
+    pos_err, rot_err = errors(*self.tcp_pose(q))
     return q, jnp.linalg.norm(pos_err), jnp.linalg.norm(rot_err)
 
   def solve_multistart(self, q_now, target_pos, target_quat):

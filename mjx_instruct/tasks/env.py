@@ -111,7 +111,11 @@ class TaskEnv:
     ctrl = d.ctrl.at[ids.arm_ctrl].set(episode.qpos[ids.arm_qpos]).at[ids.finger_ctrl].set(
         episode.qpos[ids.finger_qpos])
     d = d.replace(qpos=episode.qpos, ctrl=ctrl)
-    d = mjx.forward(mx, d)
+    # Positions only: everything a task or camera reads at reset. `mjx.step` recomputes the whole
+    # forward pass from qpos/qvel/ctrl anyway (the solver's warm start is zero either way), so the
+    # physics is the same as after `mjx.forward`, whose contacts and solver would double the XLA
+    # compile time of a jitted reset.
+    d = mjx.camlight(mx, mjx.kinematics(mx, d))
     gripper = self.controller.initial_gripper()
     success, episode = self.task.evaluate(d, episode)
     info = {

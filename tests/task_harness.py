@@ -37,8 +37,10 @@ from mjx_instruct.tasks import env as env_lib, registry
 
 # Rolled out by the default test run: the paper's ablation tasks (they share the most code with the
 # rest: blocks, drawers, grill, tap, cupboard, safe, jar, bulb, pegs, cups, wine) plus the tasks of
-# mechanisms they leave out (target reaching, buttons, the latched door, the oven knob).
-CORE_TASKS = frozenset(registry.ABLATION_TASKS) | {"reach_target", "push_buttons", "open_door", "turn_oven_on"}
+# mechanisms they leave out (target reaching, buttons, the latched door, the oven knob), but not
+# stack_blocks, the longest rollout (24 macro steps of 8 cubes).
+CORE_TASKS = (frozenset(registry.ABLATION_TASKS) - {"stack_blocks"}) | {"reach_target", "push_buttons", "open_door",
+                                                                       "turn_oven_on"}
 EPISODES = 32
 PLAN_EPISODES = 8
 _PLANS: dict[str, dict] = {}  # task -> {plan as registered: batched plan(env, start) -> actions}

@@ -69,7 +69,8 @@ def unrolled_cholesky(a):
 
 
 def avoid_lapack_cholesky_hang() -> bool:
-  """Lowers `lax.linalg.cholesky` on CPU to the HLO op, for jaxlibs whose LAPACK kernel can hang.
+  """Lowers `lax.linalg.cholesky` on CPU without LAPACK (see the module docstring), for jaxlibs whose
+  LAPACK kernel can hang.
 
   Returns whether the lowering was replaced. Uses jax internals, so it warns rather than fails
   when they have moved.

@@ -19,7 +19,7 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 def pytest_addoption(parser):
   parser.addoption("--all-tasks", action="store_true",
                    help="roll out every task's expert and wrong plans, not only task_harness.CORE_TASKS "
-                        "(about two CPU-minutes a task)")
+                        "(two to six CPU-minutes a task)")
 
 
 def pytest_collection_modifyitems(config, items):

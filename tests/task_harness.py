@@ -16,7 +16,7 @@ A test of its own registers a batched plan and reads back where it left the epis
 
 Tests that roll a task out carry the `rollout(task)` mark (`rollout_test` adds it to a test of its
 own). The default run rolls out CORE_TASKS only; `pytest --all-tasks` rolls out every task (see
-conftest.py): at about two CPU-minutes a task, all of them would take an hour on two cores.
+conftest.py): at two to six CPU-minutes a task, all of them take over an hour on two cores.
 
 Compiling an env's rollout costs a minute of CPU, so each task compiles exactly one: the expert's
 EPISODES episodes and PLAN_EPISODES episodes of every registered plan (every fourth of the expert's
@@ -81,9 +81,9 @@ def task_env(name):
   return env_lib.make(name, render=False)
 
 
-def spread_variations(variation_count, episodes=EPISODES):
+def spread_variations(variation_count):
   """Variations spread over the whole range (button counts, drawer positions), not just the first ones."""
-  return (np.arange(episodes) * variation_count) // episodes
+  return (np.arange(EPISODES) * variation_count) // EPISODES
 
 
 def yaw_of(quat):

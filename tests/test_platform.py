@@ -20,7 +20,6 @@ def test_unrolled_cholesky_matches_numpy_on_batches():
                     reason="the LAPACK Cholesky is only replaced on CPU for jaxlib <= 0.10")
 def test_batched_cholesky_on_cpu_calls_no_lapack():
   a = jnp.broadcast_to(4.0 * jnp.eye(9), (3, 9, 9))
-  lowered = jax.jit(jax.scipy.linalg.cho_factor)(a)
-  text = jax.jit(lambda a: jax.scipy.linalg.cho_factor(a)[0]).lower(a).as_text()
-  assert "potrf" not in text
-  np.testing.assert_allclose(np.asarray(lowered[0]), 2.0 * np.broadcast_to(np.eye(9), (3, 9, 9)), atol=1e-6)
+  lowered = jax.jit(lambda a: jax.scipy.linalg.cho_factor(a)[0]).lower(a)
+  assert "potrf" not in lowered.as_text()
+  np.testing.assert_allclose(np.asarray(lowered.compile()(a)), 2.0 * np.broadcast_to(np.eye(9), (3, 9, 9)), atol=1e-6)

@@ -30,7 +30,7 @@ def spd_solve(a: jax.Array, b: jax.Array) -> jax.Array:
 
   Gauss-Jordan elimination, which needs no pivoting on SPD matrices, in n rounds of array ops.
   `jnp.linalg.solve` would call a batched LAPACK kernel under vmap, and jaxlib 0.10's CPU kernels
-  can deadlock XLA's thread pool (README, "Known hang on CPU").
+  can deadlock XLA's thread pool (README, "Hang on CPU with jaxlib 0.10.x").
   """
   n = a.shape[0]
   m = jnp.concatenate([a, b], axis=1)

@@ -1,84 +1,128 @@
-"""Per task: scripted-expert success over many episodes, expert episodes/s, macro steps, thumbnails.
+"""Per task: scripted-expert success, demos/s with rendering, macro steps, thumbnails (the docs table).
 
-    python benchmarks/bench_tasks.py --episodes 500 --out tasks.json --docs docs         # GPU
-    python benchmarks/bench_tasks.py --tasks reach_target --episodes 8 --out /tmp/t.json  # CPU smoke
+    python benchmarks/bench_tasks.py --episodes 500 --workers 8 --out tasks.json --docs docs   # GPU
+    python benchmarks/bench_tasks.py --tasks reach_target --episodes 8 --size 32 --out /tmp/t.json  # CPU smoke
 
-For each task: one jitted rollout of `--episodes` parallel expert episodes (variations balanced,
-no rendering) timed after compiling (median of --repeats runs with different seeds; success is
-pooled over them); then, with --docs, a 128 px image from every camera at the start of episode 0
-(PNG files under DOCS/tasks/) and a markdown page DOCS/tasks.md with one row per task.
+For each task: one compiled expert rollout of `--episodes` parallel episodes (variations balanced)
+that renders every camera at every macro step, as `mjx-instruct demos` does (`demos.rollout_fn`).
+Timed after a warm-up call, median of --repeats calls with different seeds; success is pooled
+over them. "demos/s" counts successful episodes per second of rollout incl. rendering and the copy
+to host. With --docs, the first frame of every camera of the first episode (variation 0) becomes a
+PNG under DOCS/tasks/ and DOCS/tasks.md gets one row per task.
+
+--workers N runs the tasks in N processes at once (compiling is single-threaded CPU work that
+dominates; the device runs them side by side). Results are written after every task and a re-run
+skips the tasks already in --out, so a run cut off by a time limit resumes where it stopped.
 """
 
 import argparse
 import json
 import os
 import statistics
+import subprocess
+import sys
 import time
 
 import mjx_instruct  # noqa: F401  (XLA CPU flag before jax)
 import jax
 import numpy as np
 
+from mjx_instruct.data import demos
 from mjx_instruct.sim import image_io
-from mjx_instruct.sim.scene import DEFAULT_CAMERAS
-from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.tasks import registry
 
 
-def bench_task(name: str, episodes: int, repeats: int) -> dict:
-  env = env_lib.make(name, render=False)
-  batch = env_lib.BatchedEnv(env, episodes)
-  run = jax.jit(lambda rng: jax.vmap(lambda s: env_lib.rollout_expert(env, s))(batch.reset(rng)))
+def bench_task(name: str, episodes: int, repeats: int, size: int, docs: str | None) -> dict:
+  env = demos.make_env(name, size, False)
+  variations = demos.slot_variations(demos.targets_per_variation(env.variation_count, None, episodes))
   t0 = time.perf_counter()
-  compiled = run.lower(jax.random.PRNGKey(0)).compile()
+  rollout = demos.rollout_fn(name, episodes, size, False)
   compile_s = time.perf_counter() - t0
-  jax.block_until_ready(compiled(jax.random.PRNGKey(0)))  # warm-up
-  times, success, steps = [], [], []
-  for seed in range(1, repeats + 1):
+
+  def run(attempt):
+    keys = demos.seed_keys(demos.episode_seeds(0, name, 0, attempt, episodes))
     t0 = time.perf_counter()
-    final = jax.block_until_ready(compiled(jax.random.PRNGKey(seed)))
-    times.append(time.perf_counter() - t0)
-    ok = np.asarray(final.info["success"])
-    success.append(ok)
-    steps.append(np.asarray(final.info["step"])[ok])
-  success = np.concatenate(success)
-  steps = np.concatenate(steps)
-  return {"task": name, "groups": list(registry.groups_of(name)), "variations": env.variation_count,
-          "max_steps": env.max_steps, "episodes": int(success.size), "expert_success": float(success.mean()),
-          "mean_macro_steps": float(steps.mean()) if steps.size else None, "compile_s": compile_s,
-          "median_s": statistics.median(times), "episodes_per_s": episodes / statistics.median(times),
-          "example_instructions": list(env.task.instructions(0)[:2])}
+    steps, result = jax.device_get(rollout(keys, variations))
+    return time.perf_counter() - t0, steps, result
 
-
-def thumbnails(name: str, docs: str) -> list[str]:
-  env = env_lib.make(name, image_size=128, cameras=DEFAULT_CAMERAS)
-  state = jax.jit(env.reset)(jax.random.PRNGKey(0), 0)
-  os.makedirs(os.path.join(docs, "tasks"), exist_ok=True)
-  paths = []
-  for cam in DEFAULT_CAMERAS:
-    path = os.path.join("tasks", f"{name}_{cam}.png")
-    image_io.save_png(os.path.join(docs, path), np.asarray(state.obs["rgb"][cam]))
-    paths.append(path)
-  return paths
+  _, first_steps, _ = run(0)  # warm-up; its first episode gives the thumbnails
+  times, success, lengths = [], [], []
+  for attempt in range(1, repeats + 1):
+    seconds, _, result = run(attempt)
+    times.append(seconds)
+    success.append(result["success"])
+    lengths.append(result["length"][result["success"]])
+  success, lengths = np.concatenate(success), np.concatenate(lengths)
+  median_s = statistics.median(times)
+  row = {"task": name, "groups": list(registry.groups_of(name)), "variations": env.variation_count,
+         "max_steps": env.max_steps, "episodes": int(success.size), "expert_success": float(success.mean()),
+         "mean_macro_steps": float(lengths.mean()) if lengths.size else None, "compile_s": compile_s,
+         "median_s": median_s, "demos_per_s": float(success.sum()) / repeats / median_s, "image_size": size,
+         "example_instructions": list(env.task.instructions(0)[:2])}
+  if docs:
+    os.makedirs(os.path.join(docs, "tasks"), exist_ok=True)
+    row["thumbnails"] = []
+    for k, cam in enumerate(demos.CAMERAS):
+      path = os.path.join("tasks", f"{name}_{cam}.png")
+      image_io.save_png(os.path.join(docs, path), first_steps["rgb"][0, 0, k])
+      row["thumbnails"].append(path)
+  return row
 
 
 def write_docs(rows: list[dict], docs: str, device: str) -> str:
   lines = ["# Tasks", "",
            f"Generated by `benchmarks/bench_tasks.py` on {device}. Expert success is the scripted expert's "
-           "success rate over the episodes shown (variations balanced); macro steps are the mean over "
-           "successful episodes. Images: the first episode of variation 0 at reset (wrist, left "
-           "shoulder, right shoulder).", "",
-           "| task | groups | variations | expert success | episodes | macro steps (max) | example instructions | cameras |",
-           "|---|---|---|---|---|---|---|---|"]
-  for r in rows:
-    images = " ".join(f"![{cam}]({path})" for cam, path in zip(DEFAULT_CAMERAS, r.get("thumbnails", [])))
+           "success rate over the episodes shown (variations balanced); demos/s counts successful episodes "
+           "per second of a batched rollout that renders the three cameras at every macro step; macro steps "
+           "are the mean over successful episodes. Images: the first episode of variation 0 at reset (wrist, "
+           "left shoulder, right shoulder).", "",
+           "| task | groups | variations | expert success | episodes | demos/s | macro steps (max) | example instructions | cameras |",
+           "|---|---|---|---|---|---|---|---|---|"]
+  for r in sorted(rows, key=lambda r: r["task"]):
+    images = " ".join(f"![{cam}]({path})" for cam, path in zip(demos.CAMERAS, r.get("thumbnails", [])))
     steps = "-" if r["mean_macro_steps"] is None else f"{r['mean_macro_steps']:.1f}"
-    lines.append(f"| `{r['task']}` | {', '.join(r['groups'])} | {r['variations']} | {r['expert_success']:.1%} | "
-                 f"{r['episodes']} | {steps} ({r['max_steps']}) | {'; '.join(r['example_instructions'])} | {images} |")
+    lines.append(f"| `{r['task']}` | {', '.join(r['groups']) or '(ablation only)'} | {r['variations']} | "
+                 f"{r['expert_success']:.1%} | {r['episodes']} | {r['demos_per_s']:,.0f} | {steps} ({r['max_steps']}) | "
+                 f"{'; '.join(r['example_instructions'])} | {images} |")
   path = os.path.join(docs, "tasks.md")
   with open(path, "w") as f:
     f.write("\n".join(lines) + "\n")
   return path
+
+
+def load_results(path: str) -> dict:
+  if not os.path.exists(path):
+    return {"rows": []}
+  with open(path) as f:
+    return json.load(f)
+
+
+def save_results(path: str, device: str, rows: list[dict]) -> None:
+  tmp = path + ".tmp"
+  with open(tmp, "w") as f:
+    json.dump({"device": device, "rows": rows}, f, indent=2)
+  os.replace(tmp, path)  # a run killed mid-write keeps the previous file
+
+
+def run_workers(names: list[str], workers: int, args) -> None:
+  """Runs `names` round-robin over `workers` processes of this script, each writing OUT.partK.json."""
+  procs = []
+  for k in range(workers):
+    shard = names[k::workers]
+    if not shard:
+      continue
+    cmd = [sys.executable, __file__, "--tasks", *shard, "--episodes", str(args.episodes), "--repeats",
+           str(args.repeats), "--size", str(args.size), "--out", f"{args.out}.part{k}.json"]
+    if args.docs:
+      cmd += ["--docs", args.docs]
+    # Every process would otherwise reserve 75% of the device's memory.
+    procs.append(subprocess.Popen(cmd, env={**os.environ, "XLA_PYTHON_CLIENT_PREALLOCATE": "false"}))
+  deadline = time.monotonic() + args.budget_s
+  for proc in procs:
+    try:
+      proc.wait(timeout=max(deadline - time.monotonic(), 0))
+    except subprocess.TimeoutExpired:  # out of time: what the workers saved so far is merged
+      proc.kill()
 
 
 def main():
@@ -86,24 +130,38 @@ def main():
   parser.add_argument("--tasks", nargs="*", help="default: every implemented task")
   parser.add_argument("--episodes", type=int, default=500)
   parser.add_argument("--repeats", type=int, default=1)
+  parser.add_argument("--size", type=int, default=128, help="camera image size in pixels")
+  parser.add_argument("--workers", type=int, default=1)
+  parser.add_argument("--budget-s", type=float, default=float("inf"),
+                      help="with --workers: stop the workers after this many seconds and keep what they measured")
   parser.add_argument("--out", required=True)
   parser.add_argument("--docs", help="write DOCS/tasks.md and thumbnails")
   args = parser.parse_args()
   names = args.tasks or list(registry.available_tasks())
   device = f"{jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}"
-  rows = []
-  for name in names:
-    row = bench_task(name, args.episodes, args.repeats)
-    if args.docs:
-      row["thumbnails"] = thumbnails(name, args.docs)
-    rows.append(row)
-    print(f"{name:40s} expert {row['expert_success']:6.1%} over {row['episodes']:5d}  "
-          f"{row['episodes_per_s']:9.1f} episodes/s  steps {row['mean_macro_steps']}  compile {row['compile_s']:.0f} s",
-          flush=True)
-    with open(args.out, "w") as f:  # rewritten after every task: a cut-off run keeps what it measured
-      json.dump({"device": device, "rows": rows}, f, indent=2)
+  parts = [f"{args.out}.part{k}.json" for k in range(args.workers)] if args.workers > 1 else []
+  rows = {r["task"]: r for path in [args.out, *parts] for r in load_results(path)["rows"]}
+  pending = [n for n in names if n not in rows]
+  if args.workers > 1:
+    run_workers(pending, args.workers, args)
+    rows.update({r["task"]: r for path in parts for r in load_results(path)["rows"]})
+    save_results(args.out, device, list(rows.values()))
+  else:
+    for name in pending:
+      try:
+        row = rows[name] = bench_task(name, args.episodes, args.repeats, args.size, args.docs)
+      except Exception as e:  # e.g. out of device memory: report it, measure the other tasks
+        print(f"{name}: FAILED {type(e).__name__}: {str(e)[:500]}", flush=True)
+        continue
+      print(f"{name:40s} expert {row['expert_success']:6.1%} over {row['episodes']:5d}  "
+            f"{row['demos_per_s']:9.1f} demos/s  steps {row['mean_macro_steps']}  compile {row['compile_s']:.0f} s",
+            flush=True)
+      save_results(args.out, device, list(rows.values()))
+  missing = [n for n in names if n not in rows]
+  if missing:
+    print(f"not measured (failed or cut off): {', '.join(missing)}")
   if args.docs:
-    print(f"wrote {write_docs(rows, args.docs, device)}")
+    print(f"wrote {write_docs([rows[n] for n in names if n in rows], args.docs, device)}")
 
 
 if __name__ == "__main__":

@@ -21,15 +21,18 @@ PAPER = {"BERT-RL": (41.3, 43.1, 46.1), "CLIP-RL": (45.4, 51.2, None), "Instruct
 
 def cells(scale, seeds):
   out = []
+  # The smoke scale's task (reach_target) has tuned templates of ours that fit the scale's text
+  # length, so its run shares the other experiments' compiled programs.
   smoke = bool(scale.smoke_tasks)
-  for task in TASKS[:1] if smoke else TASKS:  # tuned templates exist only for these tasks
+  for task in scale.smoke_tasks[:1] or TASKS:
     for style, label in STYLES.items():
       for m in METHODS:
         if m == "CLIP-RL" and style == "tuned_long":
           continue
         out += [common.Cell(key=f"{m}-{task}-{style}-s{seed}", row=m, column=f"{task} {label}",
                             method=m, train_tasks=(task,), eval_tasks=(task,), seed=seed,
-                            demos=common.Demos(tasks=(task,), instructions=style, text_length=TEXT_LENGTH))
+                            demos=common.Demos(tasks=(task,), instructions=style,
+                                               text_length=None if smoke else TEXT_LENGTH))
                 for seed in seeds]
   return out
 

@@ -33,14 +33,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_instruct.tasks import env as env_lib, registry
+from mjx_instruct.tasks import env as env_lib
 
-# Rolled out by the default test run: the paper's ablation tasks (they share the most code with the
-# rest: blocks, drawers, grill, tap, cupboard, safe, jar, bulb, pegs, cups, wine) plus the tasks of
-# mechanisms they leave out (target reaching, buttons, the latched door, the oven knob), but not
-# stack_blocks, the longest rollout (24 macro steps of 8 cubes).
-CORE_TASKS = (frozenset(registry.ABLATION_TASKS) - {"stack_blocks"}) | {"reach_target", "push_buttons", "open_door",
-                                                                       "turn_oven_on"}
+# Rolled out by the default test run: one task per mechanism of the shared code (tasks/fixtures.py,
+# hinged.py, placement, colours, grasp welds), nine tasks at two to five CPU-minutes each: target
+# reaching, buttons in sequence, a drawer's slide, the latched door, the oven knob, placing into the
+# hinged safe, nested cups, the jar's lid and the square peg. `--all-tasks` rolls out the other
+# tasks, which reuse these mechanisms.
+CORE_TASKS = frozenset({"reach_target", "push_buttons", "open_drawer", "open_door", "turn_oven_on", "put_money_in_safe",
+                        "stack_cups", "close_jar", "insert_onto_square_peg"})
 EPISODES = 32
 PLAN_EPISODES = 8
 _PLANS: dict[str, dict] = {}  # task -> {plan as registered: batched plan(env, start) -> actions}

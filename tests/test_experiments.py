@@ -46,11 +46,9 @@ def test_smoke_run_writes_results_table_and_figure(name, root):
   assert os.path.getsize(os.path.join(out, f"{name}.png")) > 1000
   ran = summary["cells"]
   assert len(ran) == SMOKE.max_cells and ran[0]["cell"]["method"] == "InstructRL"
-  # e5 needs a task with tuned instruction templates, so its smoke run keeps push_buttons.
-  expected = "push_buttons" if name == "e5_tuned_instructions" else SMOKE.smoke_tasks[0]
   for cell in ran:
     for task, s in cell["tasks"].items():
-      assert task == expected and s["episodes"] == SMOKE.episodes and 0.0 <= s["success"] <= 1.0
+      assert task == SMOKE.smoke_tasks[0] and s["episodes"] == SMOKE.episodes and 0.0 <= s["success"] <= 1.0
   assert any(v for cols in summary["rows"].values() for v in cols.values())
   text = open(results_md).read()
   assert f"<!-- {name}:begin -->" in text and experiment.title in text and "scale `smoke`" in text

@@ -34,7 +34,7 @@ def test_env_and_dataset_config_select_the_style():
   assert env.instruction(4, 1) == env.task.tuned_instructions(4, "tuned_short")[1]
   assert list(env.paraphrase_counts) == [2] * env.variation_count
   with pytest.raises(ValueError, match="no 'tuned_long' instructions; use instructions='default'"):
-    env_lib.make("reach_target", render=False, instructions="tuned_long")
+    env_lib.make("pick_and_lift", render=False, instructions="tuned_long")
   with pytest.raises(ValueError, match="unknown instruction style 'tuned'"):
     demos.DemoConfig(tasks=("push_buttons",), per_task=1, instructions="tuned")
   assert "instructions" not in demos.DemoConfig(tasks=("push_buttons",), per_task=1).to_json()

@@ -1,7 +1,6 @@
 """Caption scenes and encoder pretraining: captions say what the layout holds, runs resume exactly."""
 
 import dataclasses
-import functools
 import re
 
 import jax
@@ -20,9 +19,8 @@ TINY = pretrain_lib.PretrainConfig(
     checkpoint_every=2, probe_scenes=30)
 
 
-@functools.lru_cache(maxsize=None)
 def scene():
-  return captions.CaptionScene(captions.CaptionSceneConfig(image_size=32))
+  return captions.caption_scene(captions.CaptionSceneConfig(image_size=32))
 
 
 def test_captions_name_every_object_and_images_show_them():

@@ -19,6 +19,7 @@ variations, for M3AE's unpaired-text term.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -185,6 +186,13 @@ def caption(layout: CaptionLayout, index: int, rng: np.random.Generator) -> str:
     sentences.append(f"the gripper is {'open' if one.gripper_open else 'closed'}")
   order = rng.permutation(len(sentences) - 1) + 1  # the listing stays first
   return "; ".join([sentences[0]] + [sentences[k] for k in order])
+
+
+@functools.lru_cache(maxsize=4)
+def caption_scene(config: CaptionSceneConfig = CaptionSceneConfig()) -> CaptionScene:
+  """One scene per config and process, so its jitted renderer is traced and compiled once (pretraining,
+  a resumed run and the probe all render through it)."""
+  return CaptionScene(config)
 
 
 def probe_labels(layout: CaptionLayout) -> dict[str, np.ndarray]:

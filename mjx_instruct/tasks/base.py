@@ -42,7 +42,7 @@ class Episode:
 
 
 INSTRUCTION_STYLES = ("default", "tuned_short", "tuned_long")
-TUNED_INSTRUCTION_TASKS = ("push_buttons", "stack_blocks")
+TUNED_INSTRUCTION_TASKS = ("push_buttons", "stack_blocks", "reach_target")  # the paper has the first two
 
 
 class Task(abc.ABC):

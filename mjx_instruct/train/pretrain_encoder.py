@@ -148,7 +148,7 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
   if config.image_size % config.patch_size:
     raise ValueError(f"image_size {config.image_size} is not a multiple of the patch size {config.patch_size}")
   tokenizer = Tokenizer(length=config.text_length)
-  scene = captions_lib.CaptionScene(captions_lib.CaptionSceneConfig(image_size=config.image_size))
+  scene = captions_lib.caption_scene(captions_lib.CaptionSceneConfig(image_size=config.image_size))
   t0 = time.perf_counter()
   data = make_caption_data(config, tokenizer, scene)
   log(f"rendered {config.scenes} scenes x {len(scene.config.cameras)} cameras in {time.perf_counter() - t0:.1f} s; "

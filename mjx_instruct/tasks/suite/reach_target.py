@@ -3,6 +3,8 @@
 Three static, non-colliding spheres (5 cm) float at random 3-D positions at least 20 cm apart;
 variation i colours the target with RLBench colour i, the two distractors take other colours.
 Success: the TCP is within a cylinder (radius 5 cm, height 8 cm) centred on the target.
+Tuned instructions (ours: the paper prints step-by-step templates for push_buttons and stack_blocks
+only) spell out the same motion in the paper's wording.
 """
 
 import jax
@@ -36,6 +38,16 @@ class ReachTarget(Task):
   def instructions(self, variation):
     c = colors.COLOR_NAMES[self.check_variation(variation)]
     return (f"reach the {c} target", f"touch the {c} ball with the panda gripper", f"reach the {c} sphere")
+
+  def tuned_instructions(self, variation, style):
+    c = colors.COLOR_NAMES[self.check_variation(variation)]
+    if style == "tuned_short":
+      return (f"move the gripper close to the {c} sphere, then touch the {c} sphere",
+              f"move the robot's gripper close to the {c} sphere, then touch the {c} sphere")
+    return (f"move the white gripper closer to {c} sphere, ignoring the other two spheres, then put the tip of "
+            f"the white gripper inside {c} sphere",
+            f"move the robot's gripper closer to {c} sphere, ignoring the other two spheres, then put the tip of "
+            f"the robot's gripper inside {c} sphere")
 
   def sample(self, rng, variation, init):
     rng_xy, rng_z, rng_col = jax.random.split(rng, 3)

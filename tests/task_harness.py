@@ -36,7 +36,7 @@ import pytest
 from mjx_instruct.tasks import env as env_lib
 
 # Rolled out by the default test run: one task per mechanism of the shared code (tasks/fixtures.py,
-# hinged.py, placement, colours, grasp welds), nine tasks at two to five CPU-minutes each: target
+# hinged.py, placement, colours, grasp welds), nine tasks at two to six CPU-minutes each: target
 # reaching, buttons in sequence, a drawer's slide, the latched door, the oven knob, placing into the
 # hinged safe, nested cups, the jar's lid and the square peg. `--all-tasks` rolls out the other
 # tasks, which reuse these mechanisms.

@@ -11,6 +11,10 @@ WORLD = 1        # table, floor, static task fixtures
 GRIPPER = 2      # palm and finger pads
 OBJECT = 4       # free objects
 ARTICULATED = 8  # moving parts of fixtures: drawers, doors, button plates
+# A task's own pair: a geom with contype TASK_PAIR touches those with conaffinity TASK_PAIR and
+# nothing else (a hook on its peg, a blade in its slot, dirt under the broom). A scene holds one
+# task, so every task may use it for its own purpose.
+TASK_PAIR = 16
 
 CONAFFINITY = {
     "visual": 0,

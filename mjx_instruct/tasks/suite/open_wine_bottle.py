@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from mjx_instruct.sim.collision_groups import collision_attrs
+from mjx_instruct.sim.collision_groups import TASK_PAIR, collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks.base import Task, action, pad_plan, place_body
 from mjx_instruct.tasks.registry import register
@@ -47,8 +47,8 @@ REGION_RADIUS, REGION_HEIGHT = 0.015, 0.03
 # The foot and the retainer touch only each other, through a contact bit of their own (no other candidate pairs),
 # as stiffly as the grasp weld pulls, so the hand cannot drag the foot through.
 _CATCH_CONTACT = 'solref="0.01 1" solimp="0.99 0.999 0.001"'
-_FOOT_CATCH = f'contype="16" conaffinity="0" {_CATCH_CONTACT}'
-_RETAINER_CATCH = f'contype="0" conaffinity="16" {_CATCH_CONTACT}'
+_FOOT_CATCH = f'contype="{TASK_PAIR}" conaffinity="0" {_CATCH_CONTACT}'
+_RETAINER_CATCH = f'contype="0" conaffinity="{TASK_PAIR}" {_CATCH_CONTACT}'
 _FOOT_Z = -(RETAINER_BOTTOM + FOOT_GAP + FOOT_HALF_Z) - CAP_HALF_Z   # foot centre below the cap's centre
 
 

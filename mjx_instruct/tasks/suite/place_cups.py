@@ -34,10 +34,11 @@ import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
-from mjx_instruct.sim.collision_groups import CONTYPE, collision_attrs
+from mjx_instruct.sim.collision_groups import CONTYPE, TASK_PAIR, collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks import placement
 from mjx_instruct.tasks.base import Task, action, pad_plan, place_body, set_free_pose
+from mjx_instruct.tasks.hinged import mjcf_values
 from mjx_instruct.tasks.registry import register
 
 MUGS = ("mug0", "mug1", "mug2")
@@ -84,17 +85,13 @@ RETREAT = 0.08
 STEPS_PER_MUG = 7
 # The mug already on spoke 3 hangs tilted about the spoke as far as a free mug comes to rest.
 STATIC_MUG_TILT = np.radians(51.0)
-_TREE_BIT = 16   # tree geoms touch only the handles (and the handles only them)
+# Tree geoms touch only the handles, and the handles only them.
 # Handle-on-tree contacts are stiffer and grippier than the defaults: with MuJoCo's default soft
 # contacts a hanging mug creeps down the 20-degree spoke at 3 mm/s (with these, about 0.25 mm/s),
 # where real friction holds it.
 _HANGING_CONTACT = 'friction="1.2 0.01 0.001" solimp="0.99 0.999 0.001" solref="0.01 1"'
-_TREE = f'contype="{_TREE_BIT}" conaffinity="0" {_HANGING_CONTACT}'
-_HANDLE = f'contype="0" conaffinity="{_TREE_BIT}" {_HANGING_CONTACT}'
-
-
-def _fmt(v) -> str:
-  return " ".join(f"{x:.6f}" for x in np.asarray(v, np.float64).ravel())
+_TREE = f'contype="{TASK_PAIR}" conaffinity="0" {_HANGING_CONTACT}'
+_HANDLE = f'contype="0" conaffinity="{TASK_PAIR}" {_HANGING_CONTACT}'
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
@@ -133,13 +130,13 @@ def mug_geoms(name: str, colliding: bool) -> str:
   half_width = MUG_RADIUS * np.tan(np.pi / MUG_WALLS)
   walls = "".join(
       f'<geom name="{name}_wall{k}" type="box" size="{WALL_HALF_THICKNESS} {half_width:.5f} {MUG_HEIGHT / 2}" '
-      f'pos="{_fmt([r_mid * np.cos(phi), r_mid * np.sin(phi), MUG_HEIGHT / 2])}" quat="{_fmt(_yaw_quat(phi))}" '
+      f'pos="{mjcf_values([r_mid * np.cos(phi), r_mid * np.sin(phi), MUG_HEIGHT / 2])}" quat="{mjcf_values(_yaw_quat(phi))}" '
       f'mass="{MUG_MASS * WALL_MASS_SHARE / MUG_WALLS:.5f}" rgba="1 1 1 1" friction="1 0.01 0.001" {wall_attrs}/>'
       for k, phi in enumerate(2 * np.pi * np.arange(MUG_WALLS) / MUG_WALLS))
   xi, xo, zt, zb = HANDLE_INNER_X, HANDLE_OUTER_X, HANDLE_TOP_Z, HANDLE_BOTTOM_Z
   bars = ((xi, zt, xo, zt), (xo, zt, xo, zb), (xo, zb, xi, zb), (xi, zb, xi, zt))
   handle = "".join(
-      f'<geom name="{name}_handle{k}" type="capsule" size="{HANDLE_RADIUS}" fromto="{_fmt([x0, 0, z0, x1, 0, z1])}" '
+      f'<geom name="{name}_handle{k}" type="capsule" size="{HANDLE_RADIUS}" fromto="{mjcf_values([x0, 0, z0, x1, 0, z1])}" '
       f'mass="{MUG_MASS * HANDLE_MASS_SHARE / len(bars):.5f}" rgba="1 1 1 1" {handle_attrs}/>'
       for k, (x0, z0, x1, z1) in enumerate(bars))
   floor = (f'<geom name="{name}_floor" type="box" size="{FLOOR_HALF} {FLOOR_HALF} {FLOOR_HALF_THICKNESS}" '
@@ -176,7 +173,7 @@ def _tree_xml() -> str:
   spokes = ""
   for k, (height, yaw) in enumerate(SPOKES):
     tip = np.array([0.0, 0.0, height]) + SPOKE_LENGTH * np.asarray(spoke_direction(yaw), np.float64)
-    spokes += (f'<geom name="spoke{k}" type="capsule" size="{SPOKE_RADIUS}" fromto="0 0 {height} {_fmt(tip)}" '
+    spokes += (f'<geom name="spoke{k}" type="capsule" size="{SPOKE_RADIUS}" fromto="0 0 {height} {mjcf_values(tip)}" '
                f'{wood} {_TREE if k < FREE_SPOKES else visual}/>')
   pos, quat = _static_mug_pose()
   return (f'<body name="mug_tree" pos="0.3 0 {TABLE_Z}">'
@@ -185,7 +182,7 @@ def _tree_xml() -> str:
           f'<geom name="post" type="capsule" size="{POST_RADIUS}" fromto="0 0 0 0 0 {POST_HEIGHT - POST_RADIUS}" '
           f'{wood} {_TREE}/>'
           f'{spokes}'
-          f'<body name="hanging_mug" pos="{_fmt(pos)}" quat="{_fmt(quat)}">{mug_geoms("hanging_mug", False)}</body>'
+          f'<body name="hanging_mug" pos="{mjcf_values(pos)}" quat="{mjcf_values(quat)}">{mug_geoms("hanging_mug", False)}</body>'
           f'</body>')
 
 

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from mjx_instruct.sim import transforms
-from mjx_instruct.sim.collision_groups import collision_attrs
+from mjx_instruct.sim.collision_groups import TASK_PAIR, collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks.base import Task, action, pad_plan, place_body, set_free_pose
 from mjx_instruct.tasks.registry import register
@@ -46,7 +46,6 @@ CLEARANCE = 0.03                    # the hook this far above the rail before lo
 ABOVE_RAIL = 0.003                  # and let go this far above it
 APPROACH = 0.04                     # above the knob before closing on it
 REGION_HALF = (0.01, 0.625, 0.01)   # (across, along, up) the rail line region, centred on the rail's top
-_BAR_BIT = 16                       # rails and bars, and the hook's ceiling that rests on them
 
 RACK_X, RAIL_HALF_LENGTH = 0.2, 0.55
 HOLDER_BAR_Z, HOLDER_BAR_HALF = 0.16, 0.05
@@ -58,7 +57,7 @@ def bar_geoms(half_length: float, z: float, rgba: str) -> str:
   return (f'<geom type="capsule" size="{BAR_RADIUS} {half_length}" pos="0 0 {z}" euler="1.5708 0 0" '
           f'rgba="{rgba}" {collision_attrs("visual")}/>'
           f'<geom type="box" size="{BAR_RADIUS} {half_length} {BAR_RADIUS}" pos="0 0 {z}" rgba="0 0 0 0" '
-          f'group="3" contype="{_BAR_BIT}" conaffinity="0"/>')
+          f'group="3" contype="{TASK_PAIR}" conaffinity="0"/>')
 
 
 def rack_xml(name: str, x: float, y: float, yaw: float, half_length: float = RAIL_HALF_LENGTH) -> str:
@@ -85,7 +84,7 @@ def hanger_xml() -> str:
       f'<body name="hanger" pos="0 0 {TABLE_Z + 0.3}"><freejoint name="hanger"/>'
       f'<inertial pos="0 0 {(NECK_Z + BOTTOM_Z) / 2}" mass="{HANGER_MASS}" diaginertia="0.0003 0.003 0.003"/>'
       f'<geom name="hanger_hook" type="box" size="{hx} {hy} {hz}" pos="0 0 {hz}" rgba="{steel}" '
-      f'contype="0" conaffinity="{_BAR_BIT}"/>'
+      f'contype="0" conaffinity="{TASK_PAIR}"/>'
       + "".join(f'<geom type="box" size="{lx} {ly} {lz}" pos="{sign * HOOK_LEG_X} 0 {-lz}" rgba="{steel}" {vis}/>'
                 for sign in (-1, 1))
       + f'<geom name="hanger_knob" type="box" size="{kx} {ky} {kz}" pos="0 0 {KNOB_Z}" rgba="{steel}" '

@@ -41,13 +41,13 @@ class ReachTarget(Task):
 
   def tuned_instructions(self, variation, style):
     c = colors.COLOR_NAMES[self.check_variation(variation)]
-    if style == "tuned_short":
-      return (f"move the gripper close to the {c} sphere, then touch the {c} sphere",
-              f"move the robot's gripper close to the {c} sphere, then touch the {c} sphere")
-    return (f"move the white gripper closer to {c} sphere, ignoring the other two spheres, then put the tip of "
-            f"the white gripper inside {c} sphere",
-            f"move the robot's gripper closer to {c} sphere, ignoring the other two spheres, then put the tip of "
-            f"the robot's gripper inside {c} sphere")
+
+    def text(gripper):
+      if style == "tuned_short":
+        return f"move {gripper} close to the {c} sphere, then touch the {c} sphere"
+      return (f"move {gripper} closer to {c} sphere, ignoring the other two spheres, then put the tip of {gripper} "
+              f"inside {c} sphere")
+    return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
 
   def sample(self, rng, variation, init):
     rng_xy, rng_z, rng_col = jax.random.split(rng, 3)

@@ -26,7 +26,7 @@ import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
-from mjx_instruct.sim.collision_groups import CONTYPE, collision_attrs
+from mjx_instruct.sim.collision_groups import CONTYPE, TASK_PAIR, collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks.base import Task, action, pad_plan, place_body, set_free_pose
 from mjx_instruct.tasks.registry import register
@@ -54,8 +54,8 @@ HOVER = 0.03                                       # the blade's tip above the s
 INSERT = 0.005                                     # how deep the blade goes between the bars
 TURN = np.radians(100.0)
 # The blade and the slot's bars touch only each other, through a contact bit of their own.
-_BLADE_CONTACT = 'contype="16" conaffinity="0"'
-_BAR_CONTACT = 'contype="0" conaffinity="16"'
+_BLADE_CONTACT = f'contype="{TASK_PAIR}" conaffinity="0"'
+_BAR_CONTACT = f'contype="0" conaffinity="{TASK_PAIR}"'
 _OBJECTS_ONLY = f'contype="0" conaffinity="{CONTYPE["object"]}"'
 
 

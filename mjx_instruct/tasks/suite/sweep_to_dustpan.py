@@ -30,7 +30,7 @@ import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
-from mjx_instruct.sim.collision_groups import CONTYPE, collision_attrs
+from mjx_instruct.sim.collision_groups import CONTYPE, TASK_PAIR, collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks import fixtures
 from mjx_instruct.tasks.base import Task, action, pad_plan, place_body, set_free_pose
@@ -53,9 +53,6 @@ DUSTPAN_HALF = np.array([0.135, 0.11, 0.045])
 REGION_HALF = np.array([0.125, 0.075, 0.025])  # success region over the dustpan's floor
 PRE_GRASP = 0.05                              # the hand stops this far short of the handle first
 SWEEP_STEPS = 3                               # the sweep is split: slow enough that the light dirt is not flung ahead
-# The dirt touches the table and the broom's head only: its own collision bit, which the head
-# accepts, with the table's type bit in the dirt's affinity.
-DIRT_BIT = 16
 # Task frame (the sweep runs along -y): the handle rises from the head leaning towards the sweep,
 # in the plane across the head, and the hand grips it pitched 45 degrees down along the sweep.
 HANDLE_AXIS = np.array([0.0, -np.sin(PITCH), np.cos(PITCH)])
@@ -87,7 +84,7 @@ class SweepToDustpan(Task):
 
   def objects(self):
     handle_attrs = f'contype="0" conaffinity="{CONTYPE["gripper"]}"'
-    head_attrs = f'contype="0" conaffinity="{DIRT_BIT}"'
+    head_attrs = f'contype="0" conaffinity="{TASK_PAIR}"'
     hx, hy, hz = HEAD_HALF
     broom = (f'<body name="broom" pos="0 0 {TABLE_Z + hz + HEAD_GAP}" gravcomp="1">'
              '<joint name="broom" type="free" damping="0.5"/>'
@@ -96,10 +93,12 @@ class SweepToDustpan(Task):
              f'<geom name="broom_handle" type="box" size="{HANDLE_HALF_WIDTH} {HANDLE_HALF_WIDTH} {HANDLE_HALF_LENGTH}" '
              f'pos="0 0 {hz + HANDLE_HALF_LENGTH}" mass="0.15" rgba="0.75 0.6 0.35 1" {handle_attrs}/>'
              f'<site name="broom_grasp" pos="0 0 {GRASP_ALONG}" size="0.004" rgba="0 0 0 0" group="4"/></body>')
+    # The dirt touches the table and the broom's head only: the task's own pair bit, which the head
+    # accepts, with the table's type bit in the dirt's affinity.
     dirt = "".join(
         f'<body name="dirt{k}" pos="{0.02 * k} 0 {TABLE_Z + DIRT_HALF}"><freejoint name="dirt{k}"/>'
         f'<geom name="dirt{k}" type="box" size="{DIRT_HALF} {DIRT_HALF} {DIRT_HALF}" mass="0.005" '
-        f'rgba="0.35 0.22 0.1 1" contype="{DIRT_BIT}" conaffinity="{CONTYPE["world"]}"/></body>'
+        f'rgba="0.35 0.22 0.1 1" contype="{TASK_PAIR}" conaffinity="{CONTYPE["world"]}"/></body>'
         for k in range(DIRT_COUNT))
     px, py, pz = DUSTPAN_HALF
     visual = collision_attrs("visual")

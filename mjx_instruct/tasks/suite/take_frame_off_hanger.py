@@ -27,7 +27,7 @@ import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
-from mjx_instruct.sim.collision_groups import collision_attrs
+from mjx_instruct.sim.collision_groups import TASK_PAIR, collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
 from mjx_instruct.tasks import fixtures
 from mjx_instruct.tasks.base import Task, action, pad_plan, place_body, set_free_pose
@@ -54,7 +54,6 @@ PEG_REGION_MARGIN = 0.015
 TABLE_REGION_HALF = 0.05
 YAW_RANGE = np.pi / 9
 HANG_LOW, HANG_HIGH = (0.15, -0.22), (0.23, 0.02)   # hanging panel centre (x, y)
-_PEG_BIT = 16                       # only the peg and the hook's ceiling carry it
 
 
 def wall_xml() -> str:
@@ -67,7 +66,7 @@ def wall_xml() -> str:
       f'<geom type="capsule" size="{PEG_RADIUS} {PEG_LENGTH / 2}" pos="{-PEG_LENGTH / 2} 0 {PEG_Z}" '
       f'euler="0 1.5708 0" rgba="0.55 0.4 0.25 1" {vis}/>'
       f'<geom type="box" size="{PEG_LENGTH / 2} {PEG_RADIUS} {PEG_RADIUS}" pos="{-PEG_LENGTH / 2} 0 {PEG_Z}" '
-      f'rgba="0 0 0 0" group="3" contype="{_PEG_BIT}" conaffinity="0"/>'
+      f'rgba="0 0 0 0" group="3" contype="{TASK_PAIR}" conaffinity="0"/>'
       f'</body>')
 
 
@@ -89,7 +88,7 @@ def frame_xml() -> str:
       f'<geom type="box" size="0.001 {py - 0.02} {pz - 0.02}" pos="{-px - 0.001} 0 {pz}" '
       f'rgba="0.55 0.75 0.9 1" {vis}/>'
       f'<geom name="frame_hook" type="box" size="{hx} {hy} {hz}" pos="{HOOK_BEHIND} 0 {HOOK_RISE + hz}" '
-      f'rgba="{brass}" contype="0" conaffinity="{_PEG_BIT}"/>'
+      f'rgba="{brass}" contype="0" conaffinity="{TASK_PAIR}"/>'
       f'{legs}'
       f'<geom type="capsule" size="0.004" fromto="{px} 0 {1.25 * pz:.4f} {FOOT[0]} 0 {FOOT[1]}" '
       f'rgba="{wood}" {vis}/>'

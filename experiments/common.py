@@ -10,7 +10,9 @@ order through four stages, each resumable:
     eval      out/<exp>/cells/<cell>/eval  closed-loop success per task -> result.json
 
 and stops cleanly once its time budget is spent (exit status 3): running the same command again
-continues where it stopped. Once every cell has its result, `report` writes results.json, a
+continues where it stopped. `--workers N` runs the cells in N processes on the same machine (round-robin
+shards; compiling is most of a cell's time at the gpu scale and uses the host's cores); a stage that
+several shards need (a dataset, an encoder) is made by the first to take its lock while the others wait. Once every cell has its result, `report` writes results.json, a
 markdown table (beside the paper's numbers) into experiments/RESULTS.md and a PNG figure.
 
 Scales: "smoke" (tests, CPU, seconds of training), "gpu" (what we run on one GPU: small images and
@@ -20,7 +22,9 @@ encoders, stated in every table header) and "paper" (the paper's sizes).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import fcntl
 import hashlib
 import json
 import os
@@ -215,6 +219,18 @@ class Context:
       raise OutOfTime(f"time budget spent before {what}")
 
 
+@contextlib.contextmanager
+def exclusive(path: str):
+  """Holds an exclusive lock on PATH.lock: one process makes a shared stage while other shards wait for it."""
+  os.makedirs(os.path.dirname(path), exist_ok=True)
+  with open(path + ".lock", "a") as lock:
+    fcntl.flock(lock, fcntl.LOCK_EX)
+    try:
+      yield
+    finally:
+      fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def demos_stage(ctx: Context, spec: Demos) -> str:
   scale = ctx.scale
   per_variation, per_task = spec.per_variation, spec.per_task
@@ -229,24 +245,31 @@ def demos_stage(ctx: Context, spec: Demos) -> str:
       splits=splits_lib.SplitConfig(validation_fraction=0.1, heldout_variations=spec.heldout_variations))
   path = os.path.join(ctx.cache, "demos", _digest(config.to_json()))
   done = os.path.join(path, "COMPLETE")
-  if not os.path.exists(done):
-    ctx.check_time(f"demos {path}")
-    ctx.log(f"demos: {len(spec.tasks)} tasks -> {path}")
-    for task, row in demos_lib.generate(config, path).items():
-      ctx.log(f"  {task}: {row.demos} demos, expert success {row.success_rate:.0%}")
-      ctx.check_time("the next task's demos")  # generate resumes per chunk: nothing is lost
-    open(done, "w").close()
+  if os.path.exists(done):
+    return path
+  ctx.check_time(f"demos {path}")
+  with exclusive(path):
+    if not os.path.exists(done):  # another shard may have made it while this one waited
+      ctx.log(f"demos: {len(spec.tasks)} tasks -> {path}")
+      for task, row in demos_lib.generate(config, path).items():
+        ctx.log(f"  {task}: {row.demos} demos, expert success {row.success_rate:.0%}")
+        ctx.check_time("the next task's demos")  # generate resumes per chunk: nothing is lost
+      open(done, "w").close()
   return path
 
 
 def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: int) -> str:
   config = ctx.scale.pretrain_config(objective, model, text_length)
   path = os.path.join(ctx.cache, "encoders", f"{objective}-{_digest(dataclasses.asdict(config))}")
-  if not os.path.exists(os.path.join(path, "summary.json")):
-    ctx.check_time(f"encoder pretraining {path}")
-    ctx.log(f"encoder: pretraining {objective} {config.model} for {config.steps} steps -> {path}")
-    if pretrain_lib.pretrain_encoder(config, path, log=ctx.log, deadline=ctx.deadline) is None:
-      raise OutOfTime("time budget spent during encoder pretraining")
+  done = os.path.join(path, "summary.json")
+  if os.path.exists(done):
+    return path
+  ctx.check_time(f"encoder pretraining {path}")
+  with exclusive(path):
+    if not os.path.exists(done):
+      ctx.log(f"encoder: pretraining {objective} {config.model} for {config.steps} steps -> {path}")
+      if pretrain_lib.pretrain_encoder(config, path, log=ctx.log, deadline=ctx.deadline) is None:
+        raise OutOfTime("time budget spent during encoder pretraining")
   return path
 
 
@@ -467,8 +490,13 @@ def report(experiment: Experiment, ctx: Context, results: list[dict], seeds: tup
 
 
 def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] = (0,), budget_minutes: float = 10.0,
-        cache: str | None = None, results_md: str | None = None, log=print) -> dict | None:
-  """Runs what is left within the budget; the report once every cell is done, else None."""
+        cache: str | None = None, results_md: str | None = None, log=print, shard: tuple[int, int] = (0, 1)
+        ) -> dict | None:
+  """Runs what is left within the budget; the report once every cell is done, else None.
+
+  shard=(k, n) runs only every n-th cell from the k-th; once they are done it returns their results
+  without a report (the parent of the shards reports).
+  """
   out = os.path.join(out, experiment.name)
   os.makedirs(out, exist_ok=True)
   ctx = Context(out=out, cache=cache or os.path.join(os.path.dirname(out), "cache"), scale=scale,
@@ -482,15 +510,72 @@ def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] =
     for cell in cells[scale.max_cells:]:
       check_cell(ctx, cell)
     cells = cells[:scale.max_cells]
+  index, count = shard
+  mine = cells[index::count]
+  if not mine:
+    log(f"shard {index}/{count}: no cells ({len(cells)} cells in all)")
   results = []
-  for k, cell in enumerate(cells):
-    log(f"[{experiment.name} {k + 1}/{len(cells)}] {cell.key}")
+  for k, cell in enumerate(mine):
+    log(f"[{experiment.name} {k + 1}/{len(mine)}{f' of shard {index}/{count}' if count > 1 else ''}] {cell.key}")
     try:
       results.append(run_cell(ctx, cell))
     except OutOfTime as stop:
-      log(f"{stop}; {k}/{len(cells)} cells done. Re-run the same command to continue.")
+      log(f"{stop}; {k}/{len(mine)} cells done. Re-run the same command to continue.")
       return None
+  if count > 1:
+    return {"shard": [index, count], "cells": results}
   return report(experiment, ctx, results, seeds, results_md)
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+  """ "k/n" -> (k, n) with 0 <= k < n."""
+  try:
+    index, count = (int(part) for part in text.split("/"))
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"--shard {text!r}: expected K/N, e.g. 0/4") from None
+  if not 0 <= index < count:
+    raise argparse.ArgumentTypeError(f"--shard {text!r}: K must be in 0..N-1")
+  return index, count
+
+
+def run_workers(experiment: Experiment, args: argparse.Namespace) -> int:
+  """Runs the experiment as `args.workers` shard processes, then reports from this one."""
+  out = os.path.join(args.out, experiment.name)
+  os.makedirs(out, exist_ok=True)
+  # Shards share one GPU: without this each would reserve most of its memory at start.
+  env = {**os.environ, "XLA_PYTHON_CLIENT_PREALLOCATE": "false", "PYTHONUNBUFFERED": "1"}
+  workers = []
+  for k in range(args.workers):
+    log_path = os.path.join(out, f"worker-{k}.log")
+    command = [sys.executable, "-m", f"experiments.{experiment.name}", "--out", args.out, "--scale", args.scale,
+               "--seeds", args.seeds, "--budget-minutes", str(args.budget_minutes), "--no-results-md",
+               "--shard", f"{k}/{args.workers}"]
+    with open(log_path, "a") as log_file:
+      workers.append((log_path, subprocess.Popen(command, stdout=log_file, stderr=subprocess.STDOUT, env=env)))
+  failed = []
+  for log_path, process in workers:
+    status = process.wait()
+    last = open(log_path).read().strip().splitlines()[-1:] or [""]
+    print(f"{log_path}: exit {status}: {last[0]}")
+    if status not in (0, OUT_OF_TIME):
+      failed.append(log_path)
+  if failed:
+    print(f"{len(failed)} worker(s) failed, see {', '.join(failed)}; what they finished is kept, re-run to continue")
+    return 1
+  summary = run(experiment, args.out, SCALES[args.scale], parse_seeds(args.seeds), budget_minutes=0,
+                results_md=None if args.no_results_md else RESULTS_MD, log=lambda _: None)
+  return report_exit(summary, args, experiment)
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+  return tuple(int(s) for s in text.split(",") if s.strip())
+
+
+def report_exit(summary: dict | None, args: argparse.Namespace, experiment: Experiment) -> int:
+  if summary is None:
+    return OUT_OF_TIME
+  print(open(os.path.join(args.out, experiment.name, "table.md")).read())
+  return 0
 
 
 def main(experiment: Experiment, argv: Sequence[str] | None = None) -> int:
@@ -500,15 +585,23 @@ def main(experiment: Experiment, argv: Sequence[str] | None = None) -> int:
   parser.add_argument("--seeds", default="0", help="comma-separated training seeds")
   parser.add_argument("--budget-minutes", type=float, default=10.0,
                       help="stop cleanly after this long (exit status 3); re-run to continue")
+  parser.add_argument("--workers", type=int, default=1,
+                      help="run the cells in this many processes at once (they share the machine's GPU)")
+  parser.add_argument("--shard", type=parse_shard, default=(0, 1), help=argparse.SUPPRESS)  # set by --workers
   parser.add_argument("--no-results-md", action="store_true", help="don't update experiments/RESULTS.md")
   args = parser.parse_args(argv)
-  seeds = tuple(int(s) for s in args.seeds.split(",") if s.strip())
-  summary = run(experiment, args.out, SCALES[args.scale], seeds, args.budget_minutes,
-                results_md=None if args.no_results_md else RESULTS_MD)
-  if summary is None:
-    return OUT_OF_TIME
-  print(open(os.path.join(args.out, experiment.name, "table.md")).read())
-  return 0
+  if args.workers < 1:
+    parser.error(f"--workers {args.workers}: must be at least 1")
+  # Cells of one experiment compile the same rollouts and training steps (same shapes, other weights).
+  jax.config.update("jax_compilation_cache_dir", os.environ.get(
+      "JAX_COMPILATION_CACHE_DIR", os.path.abspath(os.path.join(args.out, "cache", "jax"))))
+  if args.workers > 1:
+    return run_workers(experiment, args)
+  summary = run(experiment, args.out, SCALES[args.scale], parse_seeds(args.seeds), args.budget_minutes,
+                results_md=None if args.no_results_md else RESULTS_MD, shard=args.shard)
+  if args.shard[1] > 1:
+    return OUT_OF_TIME if summary is None else 0
+  return report_exit(summary, args, experiment)
 
 
 if __name__ == "__main__":

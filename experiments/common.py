@@ -52,6 +52,7 @@ from mjx_instruct.train import pretrain_encoder as pretrain_lib
 from mjx_instruct.train import trainer
 
 RESULTS_MD = os.path.join(os.path.dirname(os.path.abspath(__file__)), "RESULTS.md")
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # where `-m experiments.<name>` resolves
 OUT_OF_TIME = 3  # exit status: budget spent, re-run to continue
 
 
@@ -543,7 +544,8 @@ def run_workers(experiment: Experiment, args: argparse.Namespace) -> int:
   out = os.path.join(args.out, experiment.name)
   os.makedirs(out, exist_ok=True)
   # Shards share one GPU: without this each would reserve most of its memory at start.
-  env = {**os.environ, "XLA_PYTHON_CLIENT_PREALLOCATE": "false", "PYTHONUNBUFFERED": "1"}
+  env = {**os.environ, "XLA_PYTHON_CLIENT_PREALLOCATE": "false", "PYTHONUNBUFFERED": "1",
+         "PYTHONPATH": os.pathsep.join(filter(None, [REPO_ROOT, os.environ.get("PYTHONPATH")]))}
   workers = []
   for k in range(args.workers):
     log_path = os.path.join(out, f"worker-{k}.log")
@@ -555,8 +557,7 @@ def run_workers(experiment: Experiment, args: argparse.Namespace) -> int:
   failed = []
   for log_path, process in workers:
     status = process.wait()
-    last = open(log_path).read().strip().splitlines()[-1:] or [""]
-    print(f"{log_path}: exit {status}: {last[0]}")
+    print(f"{log_path}: exit {status}")
     if status not in (0, OUT_OF_TIME):
       failed.append(log_path)
   if failed:

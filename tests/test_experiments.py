@@ -69,3 +69,32 @@ def test_results_md_sections_are_replaced_not_duplicated():
   text = common.replace_section("# R\n", "e9", "one")
   text = common.replace_section(text, "e9", "two")
   assert text.count("<!-- e9:begin -->") == 1 and "two" in text and "one" not in text
+
+
+def test_shard_argument_is_checked():
+  assert common.parse_shard("2/4") == (2, 4)
+  for bad in ("4/4", "-1/2", "1", "a/b"):
+    with pytest.raises(Exception, match="--shard"):
+      common.parse_shard(bad)
+
+
+def test_workers_split_the_cells_and_the_parent_reports(root, monkeypatch):
+  """Two shard processes of e8 at the smoke scale (one has the cell, one none), then the parent's report.
+  The shards reuse the module's demos and encoder (the cache folder) and the compiled programs."""
+  out = os.path.join(root, "workers")
+  os.makedirs(out)
+  os.makedirs(os.path.join(root, "cache"), exist_ok=True)
+  os.symlink(os.path.join(root, "cache"), os.path.join(out, "cache"))
+  monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", os.path.abspath(conftest_cache()))
+  experiment = importlib.import_module("experiments.e8_sample_efficiency").EXPERIMENT
+  status = common.main(experiment, ["--out", out, "--scale", "smoke", "--workers", "2", "--no-results-md"])
+  assert status == 0
+  logs = [open(os.path.join(out, experiment.name, f"worker-{k}.log")).read() for k in range(2)]
+  assert "[e8_sample_efficiency 1/1 of shard 0/2]" in logs[0] and "shard 1/2: no cells" in logs[1]
+  with open(os.path.join(out, experiment.name, "results.json")) as f:
+    assert [c["tasks"]["reach_target"]["episodes"] for c in json.load(f)["cells"]] == [SMOKE.episodes]
+
+
+def conftest_cache() -> str:
+  import jax
+  return jax.config.jax_compilation_cache_dir

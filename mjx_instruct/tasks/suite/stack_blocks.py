@@ -103,10 +103,14 @@ class StackBlocks(Task):
     for k in range(len(TARGETS)):
       # Rows past the requested count repeat the last block (the episode has ended by then), so
       # every variation's plan has the same shape.
-      block, yaw = s.blocks[jnp.minimum(k, s.count - 1)], grasp_yaw(s.yaws[jnp.minimum(k, s.count - 1)])
       level = jnp.minimum(k, s.count - 1)
+      block, yaw = s.blocks[level], grasp_yaw(s.yaws[level])
       place = s.square + jnp.array([0.0, 0.0, CUBE_HALF + 0.004]) + jnp.array([0.0, 0.0, 2 * CUBE_HALF]) * level
-      above = jnp.array([0.0, 0.0, 0.06])
-      steps += [action(block + above, 1.0, yaw), action(block, 0.0, yaw), action(block + above, 0.0, yaw),
-                action(place + above, 0.0, yaw), action(place, 1.0, yaw), action(place + above, 1.0, yaw)]
+      # Every move between the stack and a block runs 6 cm above this block's place on the stack:
+      # at a block's own height above the table, the hand (or the block it carries) would sweep
+      # through a stack of two or more.
+      travel = place[2] + 0.06
+      over_block, over_place = block.at[2].set(travel), place.at[2].set(travel)
+      steps += [action(over_block, 1.0, yaw), action(block, 0.0, yaw), action(over_block, 0.0, yaw),
+                action(over_place, 0.0, yaw), action(place, 1.0, yaw), action(over_place, 1.0, yaw)]
     return pad_plan(steps, self.max_steps)

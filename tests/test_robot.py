@@ -117,3 +117,16 @@ def test_mjx_rollout_agrees_with_c_mujoco(base_scene):
   cube = m.body("cube").id
   np.testing.assert_allclose(np.asarray(dx.xpos[cube]), d.xpos[cube], atol=2e-3)
   assert abs(d.xpos[cube][2] - (scene.TABLE_Z + 0.025)) < 2e-3  # it landed on the table in both
+
+
+def test_yaw_frames_round_trip_and_match_mujoco():
+  """from_yaw_frame agrees with MuJoCo's body placement of a yawed child, and to_yaw_frame inverts it."""
+  origin, yaw, local = np.array([0.3, -0.1, 0.76]), 0.7, np.array([[0.05, 0.02, 0.01], [-0.1, 0.0, 0.2]])
+  world = np.asarray(transforms.from_yaw_frame(jnp.asarray(origin), yaw, jnp.asarray(local)))
+  quat = np.zeros(4)
+  mujoco.mju_axisAngle2Quat(quat, np.array([0.0, 0.0, 1.0]), yaw)
+  for point, expected in zip(local, world):
+    rotated = np.zeros(3)
+    mujoco.mju_rotVecQuat(rotated, point, quat)
+    np.testing.assert_allclose(origin + rotated, expected, atol=1e-6)
+  np.testing.assert_allclose(transforms.to_yaw_frame(jnp.asarray(origin), yaw, jnp.asarray(world)), local, atol=1e-6)

@@ -41,6 +41,17 @@ def yaw_quat(yaw):
   return quat_from_axis_angle(jnp.array([0.0, 0.0, 1.0]), yaw)
 
 
+def from_yaw_frame(origin, yaw, local):
+  """World points of [..., 3] `local` points given in a frame at `origin` turned by `yaw` about z
+  (a fixture placed with a random yaw)."""
+  return origin + quat_rotate(yaw_quat(yaw), local)
+
+
+def to_yaw_frame(origin, yaw, point):
+  """The inverse of from_yaw_frame: [..., 3] world points in the frame at `origin` turned by `yaw`."""
+  return quat_rotate(yaw_quat(-yaw), point - origin)
+
+
 def rotation_error(q_target, q_current):
   """Axis-angle vector (3,) that rotates q_current onto q_target, shortest way round."""
   q_err = quat_mul(q_target, quat_conj(q_current))

@@ -90,7 +90,7 @@ class BuzzState:
 
 
 def _task_point(origin, yaw, p):
-  return origin + transforms.quat_rotate(transforms.yaw_quat(yaw), jnp.asarray(p, jnp.float32))
+  return transforms.from_yaw_frame(origin, yaw, jnp.asarray(p, jnp.float32))
 
 
 @register
@@ -167,7 +167,7 @@ class BeatTheBuzz(Task):
     distance = segment_distance(ring[:, :, None], jnp.roll(ring, -1, axis=1)[:, :, None],
                                 frame[None, None, :, 0], frame[None, None, :, 1])
     touched = s.touched | jnp.any(distance < RING_TUBE + BAR_RADIUS)
-    along = transforms.quat_rotate(transforms.yaw_quat(-s.yaw), pos - s.origin)[1]
+    along = transforms.to_yaw_frame(s.origin, s.yaw, pos)[1]
     at_far_end = (along >= FAR_REGION[0]) & (along <= FAR_REGION[1])
     success = at_far_end & ~touched & (self.attached_body(d) < 0)
     return success, episode.replace(task=s.replace(wand_pos=pos, wand_quat=quat, touched=touched))

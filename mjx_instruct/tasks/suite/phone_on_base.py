@@ -105,7 +105,7 @@ class PhoneOnBase(Task):
 
   def evaluate(self, d, episode):
     s = episode.task
-    offset = transforms.quat_rotate(transforms.yaw_quat(-s.yaw), d.xpos[self._phone] - s.seat)
+    offset = transforms.to_yaw_frame(s.seat, s.yaw, d.xpos[self._phone])
     inside = jnp.all(jnp.abs(offset) <= jnp.asarray(REGION_HALF))
     return inside & (self.attached_body(d) < 0), episode
 

@@ -294,7 +294,7 @@ def hang_mug(mug, mug_yaw, spoke_root, spoke_dir):
   wall = jnp.argmin(jnp.abs(middle))
   alpha = alphas[wall]
   grasp_yaw, place_yaw = middle[wall] - turn / 2, middle[wall] + turn / 2
-  grasp = mug + transforms.quat_rotate(transforms.yaw_quat(mug_yaw), wall_grasp(alpha))
+  grasp = transforms.from_yaw_frame(mug, mug_yaw, wall_grasp(alpha))
   # The mug upright at `final_yaw` with its hang point on the spoke's axis `along` from the root.
   hold = transforms.quat_rotate(transforms.yaw_quat(final_yaw), wall_grasp(alpha) - jnp.asarray(HANG_POINT))
   tcp_at = lambda along: spoke_root + along * spoke_dir + hold

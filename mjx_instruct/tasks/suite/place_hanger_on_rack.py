@@ -102,7 +102,7 @@ def on_rail(hook, rail_center, rail_yaw) -> jax.Array:
   """Whether the hook point (3,) is in the line region along the top of the rail whose axis is centred at
   `rail_center` (3,) and turned by `rail_yaw`."""
   rail_top = rail_center + jnp.array([0.0, 0.0, BAR_RADIUS])
-  offset = transforms.quat_rotate(transforms.yaw_quat(-rail_yaw), hook - rail_top)
+  offset = transforms.to_yaw_frame(rail_top, rail_yaw, hook)
   return jnp.all(jnp.abs(offset) <= jnp.asarray(REGION_HALF))
 
 

@@ -103,7 +103,7 @@ class PlaceShapeInShapeSorter(ShapesTask):
 
   def evaluate(self, d, episode):
     s = episode.task
-    local = transforms.quat_rotate(transforms.yaw_quat(-s.sorter_yaw), d.xpos[self._bodies[episode.variation]] - s.sorter)
+    local = transforms.to_yaw_frame(s.sorter, s.sorter_yaw, d.xpos[self._bodies[episode.variation]])
     inside = jnp.all(jnp.abs(local[:2]) <= REGION_HALF) & (local[2] >= 0.0) & (local[2] <= REGION_HEIGHT)
     return inside, episode
 
@@ -112,7 +112,7 @@ class PlaceShapeInShapeSorter(ShapesTask):
     v = episode.variation
     shape, yaw = s.shapes[v], grasp_yaw(s.yaws[v])
     grasp = shape.at[2].set(TABLE_Z + GRASP_HEIGHT)
-    hole = s.sorter + transforms.quat_rotate(transforms.yaw_quat(s.sorter_yaw), jnp.append(jnp.asarray(HOLES)[v], 0.0))
+    hole = transforms.from_yaw_frame(s.sorter, s.sorter_yaw, jnp.append(jnp.asarray(HOLES)[v], 0.0))
     # The shape hangs from the TCP as it was grasped, its bottom (GRASP_HEIGHT - its centre height
     # + its half height) = GRASP_HEIGHT below the TCP; its yaw is the hand's modulo 90 degrees.
     drop = hole.at[2].set(TABLE_Z + PLATE_TOP - INSERT_DEPTH + GRASP_HEIGHT)

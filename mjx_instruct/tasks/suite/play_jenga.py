@@ -126,7 +126,7 @@ class PlayJenga(Task):
     points = d.xpos[self._target] + transforms.quat_rotate(d.xquat[self._target][None],
                                                            jnp.asarray(_region_points(), jnp.float32))
     region_center = jnp.array([0.0, 0.0, TOWER_REGION_HALF[2]])
-    local = transforms.quat_rotate(transforms.yaw_quat(-s.yaw)[None], points - s.tower) - region_center
+    local = transforms.to_yaw_frame(s.tower, s.yaw, points) - region_center
     in_tower = jnp.any(jnp.all(jnp.abs(local) <= jnp.asarray(TOWER_REGION_HALF, jnp.float32), axis=-1))
     return ~in_tower & (self.attached_body(d) < 0), episode
 
@@ -137,7 +137,7 @@ class PlayJenga(Task):
 def pull_actions(s: JengaState, grasp: float = 0.0, pull: float = PULL, release: float = 1.0):
   """The expert's macro steps: `grasp` is the gripper command at the grasp, `pull` how far the brick is pulled,
   `release` the command at the end of the pull."""
-  world = lambda p: s.tower + transforms.quat_rotate(transforms.yaw_quat(s.yaw), jnp.asarray(p, jnp.float32))
+  world = lambda p: transforms.from_yaw_frame(s.tower, s.yaw, jnp.asarray(p, jnp.float32))
   grasp_point = world(GRASP_POINT)
   # The fingers close across the brick's width, along the tower's y axis.
   return [action(grasp_point + jnp.array([0.0, 0.0, PRE_GRASP]), 1.0, s.yaw), action(grasp_point, grasp, s.yaw),

@@ -119,7 +119,7 @@ class PutBooksOnBookshelf(Task):
   def shelved(self, d, episode):
     """(3,) bool: which books (BOOKS order) have their centres in the top shelf's region."""
     s = episode.task
-    local = transforms.quat_rotate(transforms.yaw_quat(-s.shelf_yaw)[None], d.xpos[self._bodies] - s.shelf[None])
+    local = transforms.to_yaw_frame(s.shelf, s.shelf_yaw, d.xpos[self._bodies])
     return (jnp.all(jnp.abs(local[:, :2]) <= jnp.asarray(REGION_HALF), axis=-1)
             & (local[:, 2] >= SHELF_TOP) & (local[:, 2] <= SHELF_TOP + REGION_HEIGHT))
 

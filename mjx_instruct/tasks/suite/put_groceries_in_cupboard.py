@@ -132,7 +132,7 @@ class PutGroceriesInCupboard(Task):
 
   def evaluate(self, d, episode):
     s = episode.task
-    local = transforms.quat_rotate(transforms.yaw_quat(-s.cupboard_yaw), d.xpos[self._bodies[episode.variation]] - s.cupboard)
+    local = transforms.to_yaw_frame(s.cupboard, s.cupboard_yaw, d.xpos[self._bodies[episode.variation]])
     inside = ((local[0] >= 0.0) & (local[0] <= 2 * DEPTH_HALF) & (jnp.abs(local[1]) <= WIDTH_HALF)
               & (local[2] >= SHELF) & (local[2] <= SHELF + COMPARTMENT))
     return inside & (self.attached_body(d) < 0), episode

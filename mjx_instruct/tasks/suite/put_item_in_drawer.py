@@ -145,7 +145,7 @@ class PutItemInDrawer(Task):
     pulled = grip + PULL * s.pull_dir
     height = jnp.asarray(DRAWER_HEIGHTS)[episode.variation]
     # Drawer-frame DROP_X once the drawer is out by PULL, in world coordinates.
-    drop = (s.chest + transforms.quat_rotate(transforms.yaw_quat(s.yaw), jnp.array([DROP_X - PULL, 0.0, 0.0]))
+    drop = (transforms.from_yaw_frame(s.chest, s.yaw, jnp.array([DROP_X - PULL, 0.0, 0.0]))
             + (height + FLOOR_TOP + RELEASE_ABOVE_FLOOR + CUBE_HALF) * up)
     item_yaw = grasp_yaw(s.item_yaw)
     carry = s.item[2] + 0.05  # clears the chest's top edge and the cube on it

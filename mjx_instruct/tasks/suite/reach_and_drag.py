@@ -167,7 +167,7 @@ class ReachAndDrag(Task):
   def evaluate(self, d, episode):
     s = episode.task
     pos = d.xpos[self._cube]
-    local = transforms.quat_rotate(transforms.yaw_quat(-s.yaw), pos - s.target)
+    local = transforms.to_yaw_frame(s.target, s.yaw, pos)
     on_target = jnp.all(jnp.abs(local[:2]) <= SUCCESS_HALF)
     resting = pos[2] < TABLE_Z + CUBE_HALF + 0.01
     return on_target & resting, episode

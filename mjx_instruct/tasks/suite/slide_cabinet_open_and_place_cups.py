@@ -139,13 +139,13 @@ class SlideCabinetOpenAndPlaceCups(Task):
 
   def to_world(self, episode, local):
     s = episode.task
-    return s.cabinet + transforms.quat_rotate(transforms.yaw_quat(s.yaw), jnp.asarray(local, jnp.float32))
+    return transforms.from_yaw_frame(s.cabinet, s.yaw, jnp.asarray(local, jnp.float32))
 
   def evaluate(self, d, episode):
     s = episode.task
     sign = jnp.asarray(SIDE_SIGN)[episode.variation]
     slid = d.qpos[self._slides[episode.variation]] > OPENED
-    local = transforms.quat_rotate(transforms.yaw_quat(-s.yaw), d.xpos[self._cup] - s.cabinet)
+    local = transforms.to_yaw_frame(s.cabinet, s.yaw, d.xpos[self._cup])
     inside = ((jnp.abs(local[0]) <= HALF[0]) & (sign * local[1] >= 0.0) & (sign * local[1] <= HALF[1])
               & (local[2] >= REGION_Z[0]) & (local[2] <= REGION_Z[1]))
     return slid & inside & (self.attached_body(d) < 0), episode

@@ -69,7 +69,7 @@ class SweepState:
 
 
 def _task_point(s: SweepState, p):
-  return s.origin + transforms.quat_rotate(transforms.yaw_quat(s.yaw), jnp.asarray(p, jnp.float32))
+  return transforms.from_yaw_frame(s.origin, s.yaw, jnp.asarray(p, jnp.float32))
 
 
 def _head_center(y):
@@ -156,7 +156,7 @@ class SweepToDustpan(Task):
   def evaluate(self, d, episode):
     s = episode.task
     region = jnp.asarray([0.0, DUSTPAN_Y, REGION_HALF[2]], jnp.float32)
-    local = transforms.quat_rotate(transforms.yaw_quat(-s.yaw)[None], d.xpos[self._dirt_bodies] - s.origin) - region
+    local = transforms.to_yaw_frame(s.origin, s.yaw, d.xpos[self._dirt_bodies]) - region
     in_pan = jnp.all(jnp.abs(local) <= jnp.asarray(REGION_HALF, jnp.float32), axis=-1)
     return jnp.all(in_pan), episode
 

@@ -112,7 +112,7 @@ def to_world(origin, yaw, local) -> jax.Array:
 
 def to_wall(origin, yaw, point) -> jax.Array:
   """A world point (3,) in the frame of the wall at `origin` (3,) turned by `yaw`."""
-  return transforms.quat_rotate(transforms.yaw_quat(-yaw), point - origin)
+  return transforms.to_yaw_frame(origin, yaw, point)
 
 
 def grasp_quat(yaw) -> jax.Array:

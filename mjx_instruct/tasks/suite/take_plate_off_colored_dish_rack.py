@@ -128,11 +128,11 @@ class TakePlateOffColoredDishRack(Task):
 
   def to_world(self, episode, local):
     s = episode.task
-    return s.rack + transforms.quat_rotate(transforms.yaw_quat(s.yaw), jnp.asarray(local, jnp.float32))
+    return transforms.from_yaw_frame(s.rack, s.yaw, jnp.asarray(local, jnp.float32))
 
   def evaluate(self, d, episode):
     s = episode.task
-    local = transforms.quat_rotate(transforms.yaw_quat(-s.yaw), d.xpos[self._plate] - s.rack)
+    local = transforms.to_yaw_frame(s.rack, s.yaw, d.xpos[self._plate])
     in_rack = jnp.all(jnp.abs(local - jnp.array([0.0, 0.0, RACK_REGION_HALF[2]])) <= jnp.asarray(RACK_REGION_HALF))
     on_stand_centre = jnp.array([0.0, STAND_Y, 2 * STAND_HALF + STAND_REGION_HALF[2]])
     on_stand = jnp.all(jnp.abs(local - on_stand_centre) <= jnp.asarray(STAND_REGION_HALF))

@@ -122,7 +122,7 @@ class TakeToiletRollOffStand(Task):
 
   def evaluate(self, d, episode):
     s = episode.task
-    offset = transforms.quat_rotate(transforms.yaw_quat(-s.yaw), d.xpos[self._roll] - s.roll)
+    offset = transforms.to_yaw_frame(s.roll, s.yaw, d.xpos[self._roll])
     return ~jnp.all(jnp.abs(offset) <= jnp.asarray(REGION_HALF)), episode
 
   def expert(self, episode):

@@ -115,7 +115,7 @@ class TakeUsbOutOfComputer(UsbScene):
 
   def evaluate(self, d, episode):
     s = episode.task
-    offset = transforms.quat_rotate(transforms.yaw_quat(-s.yaw), d.site_xpos[self._tip] - s.port)
+    offset = transforms.to_yaw_frame(s.port, s.yaw, d.site_xpos[self._tip])
     plugged = jnp.all(jnp.abs(offset - jnp.array([2 * PLUG_HALF[0], 0.0, 0.0])) <= jnp.asarray(REGION_HALF))
     return ~plugged & (self.attached_body(d) < 0), episode
 

@@ -57,7 +57,7 @@ class WipeState:
 
 
 def _task_point(s: WipeState, p):
-  return s.origin + transforms.quat_rotate(transforms.yaw_quat(s.yaw), jnp.asarray(p, jnp.float32))
+  return transforms.from_yaw_frame(s.origin, s.yaw, jnp.asarray(p, jnp.float32))
 
 
 def wipe_path():

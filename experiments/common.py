@@ -174,20 +174,11 @@ class Experiment:
   paper: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)  # row -> column -> success %
   paper_note: str = ""
   figure: str = "bars"          # "bars" (rows as bar groups) or "lines" (columns as x)
-  tasks: tuple[str, ...] = ()   # every task the paper's version uses (those not implemented are reported)
 
 
 def tasks_or_smoke(scale: Scale, tasks: Sequence[str]) -> tuple[str, ...]:
-  """The experiment's tasks that are implemented (all of them at scale "smoke": its smoke tasks)."""
-  if scale.smoke_tasks:
-    return scale.smoke_tasks
-  available = set(registry.available_tasks())
-  return tuple(t for t in tasks if t in available)
-
-
-def missing_tasks(tasks: Sequence[str]) -> list[str]:
-  available = set(registry.available_tasks())
-  return [t for t in tasks if t not in available]
+  """The experiment's tasks (at scale "smoke": its smoke tasks)."""
+  return scale.smoke_tasks or tuple(tasks)
 
 
 def slug(text: str) -> str:
@@ -396,8 +387,6 @@ def markdown(experiment: Experiment, columns: list[str], rows: dict[str, dict[st
            f"{meta['date']}. Cells: our success % [95% Wilson interval over the pooled episodes]"
            + (" (the paper's number in brackets)" if experiment.paper else "") + ".",
            ""]
-  if meta.get("missing_tasks"):
-    lines += [f"Not yet implemented, so left out: {', '.join(meta['missing_tasks'])}.", ""]
   if experiment.paper_note:
     lines += [experiment.paper_note, ""]
   lines += ["| | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
@@ -467,8 +456,7 @@ def report(experiment: Experiment, ctx: Context, results: list[dict], seeds: tup
   """results.json and the figure into the experiment's folder, its section into RESULTS.md."""
   columns, rows = (experiment.table or cell_table)(results)
   meta = {"scale": ctx.scale.describe(), "seeds": list(seeds), "commit": _commit(), "machine": machine(),
-          "date": time.strftime("%Y-%m-%d"),
-          "missing_tasks": [] if ctx.scale.smoke_tasks else missing_tasks(experiment.tasks)}
+          "date": time.strftime("%Y-%m-%d")}
   summary = {"experiment": experiment.name, "meta": meta, "columns": columns,
              "rows": {row: {c: {"success": v[0], "episodes": v[1]} for c, v in cols.items()} for row, cols in rows.items()},
              "paper": experiment.paper,

@@ -20,7 +20,7 @@ def cells(scale, seeds):
 
 EXPERIMENT = common.Experiment(
     name="e1_single_task", title="Single-task success on the 74 tasks by group (paper Fig. 3)", cells=cells,
-    table=lambda results: common.group_table(results, registry.GROUPS), tasks=registry.PAPER_TASKS,
+    table=lambda results: common.group_table(results, registry.GROUPS),
     paper_note="The paper shows this as a bar chart only (no numbers in its text), so there are none to print "
                "beside ours.")
 

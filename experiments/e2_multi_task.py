@@ -21,7 +21,7 @@ def cells(scale, seeds):
 
 EXPERIMENT = common.Experiment(
     name="e2_multi_task", title="Multi-task success on the 74 tasks by group (paper Fig. 4)", cells=cells,
-    table=lambda results: common.group_table(results, registry.GROUPS), tasks=registry.PAPER_TASKS,
+    table=lambda results: common.group_table(results, registry.GROUPS),
     paper_note="The paper shows this as a bar chart only (no numbers in its text).")
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ def cells(scale, seeds):
 
 EXPERIMENT = common.Experiment(
     name="e3_instructions", title="With vs without instructions on 10 tasks (paper Table 1)", cells=cells,
-    table=lambda results: common.cell_table(results, average=True), tasks=TASKS,
+    table=lambda results: common.cell_table(results, average=True),
     paper={row: dict(zip((*TASKS, "Avg."), values)) for row, values in PAPER_ROWS.items()})
 
 if __name__ == "__main__":

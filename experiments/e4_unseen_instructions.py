@@ -39,7 +39,7 @@ def table(results):
 
 EXPERIMENT = common.Experiment(
     name="e4_unseen_instructions", title="push_buttons: seen vs unseen instructions by demos per variation "
-                                         "(paper Fig. 5a)", cells=cells, table=table, figure="lines", tasks=(TASK,),
+                                         "(paper Fig. 5a)", cells=cells, table=table, figure="lines",
     paper={row: dict(zip(map(str, DEMOS_PER_VARIATION), v)) for row, v in PAPER.items()})
 
 if __name__ == "__main__":

@@ -38,7 +38,7 @@ def cells(scale, seeds):
 
 
 EXPERIMENT = common.Experiment(
-    name="e5_tuned_instructions", title="Default vs tuned instructions (paper Table 2)", cells=cells, tasks=TASKS,
+    name="e5_tuned_instructions", title="Default vs tuned instructions (paper Table 2)", cells=cells,
     paper={m: {f"push_buttons {label}": v for label, v in zip(STYLES.values(), values) if v is not None}
            for m, values in PAPER.items()},
     paper_note="Paper numbers: its push_buttons columns (its light_bulb_in columns have no counterpart here).")

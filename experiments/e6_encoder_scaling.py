@@ -24,7 +24,7 @@ def cells(scale, seeds):
 
 EXPERIMENT = common.Experiment(
     name="e6_encoder_scaling", title="Multi-task success on the 14 ablation tasks vs encoder size (paper Fig. 5b)",
-    cells=cells, figure="lines", tasks=registry.ABLATION_TASKS,
+    cells=cells, figure="lines",
     paper_note="The paper plots this without printing numbers.")
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ def cells(scale, seeds):
 
 EXPERIMENT = common.Experiment(
     name="e7_ablations", title="Ablations on the 14 tasks: fusion, history length, feature layers (paper Fig. 6)",
-    cells=cells, tasks=registry.ABLATION_TASKS, paper={row: {"14-task avg": v} for row, v in PAPER.items()},
+    cells=cells, paper={row: {"14-task avg": v} for row, v in PAPER.items()},
     paper_note="The paper's fusion bars carry no numbers; its history and layer tables do.")
 
 if __name__ == "__main__":

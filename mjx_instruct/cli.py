@@ -9,7 +9,6 @@ import mjx_instruct  # noqa: F401  (sets the XLA CPU flag before jax loads)
 
 def _cmd_tasks(args) -> int:
   from mjx_instruct.tasks import registry
-  available = set(registry.available_tasks())
   lists = {**registry.GROUPS, "Ablation": registry.ABLATION_TASKS}
   groups = [args.group] if args.group else list(lists)
   for group in groups:
@@ -18,14 +17,9 @@ def _cmd_tasks(args) -> int:
       return 2
     print(f"{group}:")
     for name in lists[group]:
-      if name in available:
-        task = registry.make_task(name)
-        print(f"  {name:36s} {task.variation_count:4d} variations, <= {task.max_steps:2d} macro steps: "
-              f"\"{task.instructions(0)[0]}\"")
-      else:
-        print(f"  {name:36s} (not implemented yet)")
-  print(f"\n{len(available & set(registry.PAPER_TASKS))} of {len(registry.PAPER_TASKS)} paper tasks and "
-        f"{len(available & set(registry.ABLATION_TASKS))} of {len(registry.ABLATION_TASKS)} ablation tasks implemented.")
+      task = registry.make_task(name)
+      print(f"  {name:36s} {task.variation_count:4d} variations, <= {task.max_steps:2d} macro steps: "
+            f"\"{task.instructions(0)[0]}\"")
   return 0
 
 

@@ -95,9 +95,6 @@ def test_bad_inputs_give_clear_errors():
   env, batch, _, _ = rendered_env()
   with pytest.raises(ValueError, match="available: .*reach_target"):
     registry.make_task("no_such_task")
-  planned = next(t for t in registry.PAPER_TASKS if t not in registry.available_tasks())
-  with pytest.raises(ValueError, match="not implemented yet"):
-    registry.make_task(planned)
   with pytest.raises(ValueError, match="variations 0..19"):
     env.reset(jax.random.PRNGKey(0), 20)
   with pytest.raises(ValueError, match="variations 0..19"):
@@ -113,6 +110,5 @@ def test_bad_inputs_give_clear_errors():
 
 def test_registry_lists_the_papers_74_tasks_in_9_groups():
   assert len(registry.GROUPS) == 9 and len(registry.PAPER_TASKS) == 74
-  assert set(registry.available_tasks()) >= {"reach_target", "push_button", "pick_and_lift", "push_buttons",
-                                             "stack_blocks", "open_drawer"}
+  assert set(registry.available_tasks()) >= set(registry.PAPER_TASKS) | set(registry.ABLATION_TASKS)
   assert registry.groups_of("push_buttons") == ("Planning", "Rotation-invariant")

@@ -59,8 +59,7 @@ def available_tasks() -> tuple[str, ...]:
 def make_task(name: str) -> Task:
   _load_builtin_tasks()
   if name not in _REGISTRY:
-    planned = " (it is one of the paper's tasks, not implemented yet)" if name in PAPER_TASKS + ABLATION_TASKS else ""
-    raise ValueError(f"unknown task {name!r}{planned}; available: {', '.join(sorted(_REGISTRY))}")
+    raise ValueError(f"unknown task {name!r}; available: {', '.join(sorted(_REGISTRY))}")
   return _REGISTRY[name]()
 
 

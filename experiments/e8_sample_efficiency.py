@@ -21,7 +21,7 @@ def cells(scale, seeds):
 
 EXPERIMENT = common.Experiment(
     name="e8_sample_efficiency", title="Sample efficiency: 100 vs 10 demos per task (paper Table 7)", cells=cells,
-    tasks=TASKS, paper={row: dict(zip(TASKS, v)) for row, v in PAPER.items()})
+    paper={row: dict(zip(TASKS, v)) for row, v in PAPER.items()})
 
 if __name__ == "__main__":
   sys.exit(common.main(EXPERIMENT))

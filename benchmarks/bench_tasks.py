@@ -8,7 +8,8 @@ that renders every camera at every macro step, as `mjx-instruct demos` does (`de
 Timed after a warm-up call, median of --repeats calls with different seeds; success is pooled
 over them. "demos/s" counts successful episodes per second of rollout incl. rendering and the copy
 to host. With --docs, the first frame of every camera of the first episode (variation 0) becomes a
-PNG under DOCS/tasks/ and DOCS/tasks.md gets one row per task.
+PNG under DOCS/tasks/ and DOCS/tasks.md gets one row per task, then each task's module docstring (its
+scene, variations, success test, expert and how it differs from RLBench).
 
 --workers N runs the tasks in N processes at once (compiling is single-threaded CPU work that
 dominates; the device runs them side by side). Results are written after every task and a re-run
@@ -16,6 +17,7 @@ skips the tasks already in --out, so a run cut off by a time limit resumes where
 """
 
 import argparse
+import inspect
 import json
 import os
 import statistics
@@ -84,6 +86,10 @@ def write_docs(rows: list[dict], docs: str, device: str) -> str:
     lines.append(f"| `{r['task']}` | {', '.join(r['groups']) or '(ablation only)'} | {r['variations']} | "
                  f"{r['expert_success']:.1%} | {r['episodes']} | {r['demos_per_s']:,.0f} | {steps} ({r['max_steps']}) | "
                  f"{'; '.join(r['example_instructions'])} | {images} |")
+  lines += ["", "## Each task, and how it differs from RLBench", "",
+            "The module docstring of each task (`mjx_instruct/tasks/suite/<task>.py`).", ""]
+  for r in sorted(rows, key=lambda r: r["task"]):
+    lines += [f"### `{r['task']}`", "", inspect.getdoc(inspect.getmodule(type(registry.make_task(r["task"])))), ""]
   path = os.path.join(docs, "tasks.md")
   with open(path, "w") as f:
     f.write("\n".join(lines) + "\n")

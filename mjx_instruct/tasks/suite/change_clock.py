@@ -2,7 +2,7 @@
 
 A static clock facing the robot at a random spot with a yaw of +-10 degrees: a round face (Ø20 cm, 1.3 cm thick,
 drawn as a 16-sided disc of turned boxes in a dark rim, with twelve hour marks; RLBench's is Ø33 cm) on a
-post and a base plate, its centre 29 cm above the table and tilted back 45 degrees (RLBench's stands vertical).
+post and a base plate, its centre 29 cm above the table and tilted back 55 degrees (RLBench's stands vertical).
 At the face's centre a crank (2.2 x 2.2 x 2.8 cm box, 50 g; RLBench: a Ø3.2 x 2.4 cm cylinder) turns on an
 unlimited, damped hinge about the face's normal, positive clockwise as seen from the front, and carries the
 minute hand (7.5 cm, drawn only), which starts at 12; a fixed hour hand points at 12. Only the crank collides
@@ -10,14 +10,16 @@ minute hand (7.5 cm, drawn only), which starts at 12; a fixed hour hand points a
 hand at the 3 ("12.15"); RLBench checks that the hand's tip is in a 3 x 3 x 1 cm box 13 cm from the centre,
 about +-7 degrees. A hand turned too far, too little or the wrong way fails.
 
-The expert (RLBench's waypoints) comes 7 cm out along the crank's axis, pitched 45 degrees down, moves onto the
+The expert (RLBench's waypoints) comes 7 cm out along the crank's axis, pitched 55 degrees down, moves onto the
 crank and closes on it (the grasp attaches it, as RLBench attaches grasped parts), rolls the hand 90 degrees
 clockwise about the axis, which turns the crank with it, opens, and backs off along the axis. It grasps with the
-hand level, so the clockwise roll runs from joint 7's middle towards its far end (`turn_oven_on` rolls the other
-way from a quarter turn back).
+hand level, joint 7 within a radian of its lower limit, so the clockwise roll turns joint 7 back towards its middle.
 Differences from RLBench: the clock is smaller, and tilted back so that its crank is in the arm's reach along its
-axis; RLBench's spawn region and yaw are not in our notes, so the clock stands in a 4 x 8 cm region facing the
-robot, yaw +-10 degrees.
+axis. 55 degrees, not 45: pitched 45 degrees down at this reach, the hand sits at the wrist's singularity (joint 6
+at pi, joints 5 and 7 in line), where IK drifts the arm through its null space; the 7 cm approach then swept the
+hand up to 20 cm sideways and knocked a finger pad against the crank, so 7-16% of the grasps failed. At 55
+degrees joint 6 stays below 3 rad (0.15 rad or more from it). RLBench's spawn region and yaw are not in our notes,
+so the clock stands in a 4 x 8 cm region facing the robot, yaw +-10 degrees.
 """
 
 import jax.numpy as jnp
@@ -28,7 +30,7 @@ from mjx_instruct.tasks import fixtures, hinged
 from mjx_instruct.tasks.base import action, pad_plan
 from mjx_instruct.tasks.registry import register
 
-TILT = np.radians(45.0)                                   # the face's normal, up from the horizontal
+TILT = np.radians(55.0)                                   # the face's normal, up from the horizontal
 FACE_NORMAL = np.array([-np.cos(TILT), 0.0, np.sin(TILT)])  # towards the robot and up
 FACE_UP = np.array([np.sin(TILT), 0.0, np.cos(TILT)])       # from the centre towards 12, in the face's plane
 FACE_LEFT = np.array([0.0, 1.0, 0.0])                       # towards 9 (the robot's left)

@@ -19,7 +19,8 @@ def test_docs_page_has_a_row_and_the_docstring_of_every_measured_task(tmp_path):
   out = tmp_path / "results.json"
   bench_tasks.save_results(str(out), "test device", rows)
   assert bench_tasks.load_results(str(out))["rows"] == rows
-  text = open(bench_tasks.write_docs(rows, str(tmp_path), "test device")).read()
+  text = open(bench_tasks.write_docs(rows, str(tmp_path), "test device", ["open_box"])).read()
+  assert "Not yet measured (a re-run of the same command measures them): `open_box`." in text
   assert "| `close_box` | Motion planner | 3 | 50.0% | 8 | 12 | - (6) | one; two | ![wrist](tasks/close_box_wrist.png) |" in text
   assert "4.2 (6)" in text or "4.3 (6)" in text
   for name in ("stack_blocks", "close_box"):

@@ -10,10 +10,11 @@ order through four stages, each resumable:
     eval      out/<exp>/cells/<cell>/eval  closed-loop success per task -> result.json
 
 and stops cleanly once its time budget is spent (exit status 3): running the same command again
-continues where it stopped. `--workers N` runs the cells in N processes on the same machine (round-robin
-shards; compiling is most of a cell's time at the gpu scale and uses the host's cores); a stage that
-several shards need (a dataset, an encoder) is made by the first to take its lock while the others wait. Once every cell has its result, `report` writes results.json, a
-markdown table (beside the paper's numbers) into experiments/RESULTS.md and a PNG figure.
+continues where it stopped. `--workers N` runs the cells in N processes on the same machine
+(round-robin shards; compiling is most of a cell's time at the gpu scale and uses the host's cores);
+a stage that several shards need (a dataset, an encoder) is made by the first to take its lock while
+the others wait. Once every cell has its result, `report` writes results.json, a markdown table
+(beside the paper's numbers) into experiments/RESULTS.md and a PNG figure.
 
 Scales: "smoke" (tests, CPU, seconds of training), "gpu" (what we run on one GPU: small images and
 encoders, stated in every table header) and "paper" (the paper's sizes).
@@ -22,7 +23,6 @@ encoders, stated in every table header) and "paper" (the paper's sizes).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import fcntl
 import hashlib
@@ -211,16 +211,20 @@ class Context:
       raise OutOfTime(f"time budget spent before {what}")
 
 
-@contextlib.contextmanager
-def exclusive(path: str):
-  """Holds an exclusive lock on PATH.lock: one process makes a shared stage while other shards wait for it."""
-  os.makedirs(os.path.dirname(path), exist_ok=True)
-  with open(path + ".lock", "a") as lock:
-    fcntl.flock(lock, fcntl.LOCK_EX)
-    try:
-      yield
-    finally:
-      fcntl.flock(lock, fcntl.LOCK_UN)
+def make_once(ctx: Context, path: str, done: str, what: str, make: Callable[[], None]) -> str:
+  """Runs `make` (which creates the file `done`) unless `done` exists. It runs under an exclusive lock on
+  PATH.lock, so shards that need the same stage make it once while the others wait for it."""
+  if not os.path.exists(done):
+    ctx.check_time(what)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path + ".lock", "a") as lock:
+      fcntl.flock(lock, fcntl.LOCK_EX)
+      try:
+        if not os.path.exists(done):  # another shard may have made it while this one waited
+          make()
+      finally:
+        fcntl.flock(lock, fcntl.LOCK_UN)
+  return path
 
 
 def demos_stage(ctx: Context, spec: Demos) -> str:
@@ -237,32 +241,25 @@ def demos_stage(ctx: Context, spec: Demos) -> str:
       splits=splits_lib.SplitConfig(validation_fraction=0.1, heldout_variations=spec.heldout_variations))
   path = os.path.join(ctx.cache, "demos", _digest(config.to_json()))
   done = os.path.join(path, "COMPLETE")
-  if os.path.exists(done):
-    return path
-  ctx.check_time(f"demos {path}")
-  with exclusive(path):
-    if not os.path.exists(done):  # another shard may have made it while this one waited
-      ctx.log(f"demos: {len(spec.tasks)} tasks -> {path}")
-      for task, row in demos_lib.generate(config, path).items():
-        ctx.log(f"  {task}: {row.demos} demos, expert success {row.success_rate:.0%}")
-        ctx.check_time("the next task's demos")  # generate resumes per chunk: nothing is lost
-      open(done, "w").close()
-  return path
+
+  def make():
+    ctx.log(f"demos: {len(spec.tasks)} tasks -> {path}")
+    for task, row in demos_lib.generate(config, path).items():
+      ctx.log(f"  {task}: {row.demos} demos, expert success {row.success_rate:.0%}")
+      ctx.check_time("the next task's demos")  # generate resumes per chunk: nothing is lost
+    open(done, "w").close()
+  return make_once(ctx, path, done, f"demos {path}", make)
 
 
 def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: int) -> str:
   config = ctx.scale.pretrain_config(objective, model, text_length)
   path = os.path.join(ctx.cache, "encoders", f"{objective}-{_digest(dataclasses.asdict(config))}")
-  done = os.path.join(path, "summary.json")
-  if os.path.exists(done):
-    return path
-  ctx.check_time(f"encoder pretraining {path}")
-  with exclusive(path):
-    if not os.path.exists(done):
-      ctx.log(f"encoder: pretraining {objective} {config.model} for {config.steps} steps -> {path}")
-      if pretrain_lib.pretrain_encoder(config, path, log=ctx.log, deadline=ctx.deadline) is None:
-        raise OutOfTime("time budget spent during encoder pretraining")
-  return path
+
+  def make():  # pretraining writes summary.json last
+    ctx.log(f"encoder: pretraining {objective} {config.model} for {config.steps} steps -> {path}")
+    if pretrain_lib.pretrain_encoder(config, path, log=ctx.log, deadline=ctx.deadline) is None:
+      raise OutOfTime("time budget spent during encoder pretraining")
+  return make_once(ctx, path, os.path.join(path, "summary.json"), f"encoder pretraining {path}", make)
 
 
 def train_config(ctx: Context, cell: Cell, data_path: str, encoder_path: str) -> config_lib.TrainConfig:

@@ -7,6 +7,7 @@ import importlib
 import json
 import os
 
+import jax
 import pytest
 
 from experiments import common
@@ -85,7 +86,7 @@ def test_workers_split_the_cells_and_the_parent_reports(root, monkeypatch):
   os.makedirs(out)
   os.makedirs(os.path.join(root, "cache"), exist_ok=True)
   os.symlink(os.path.join(root, "cache"), os.path.join(out, "cache"))
-  monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", os.path.abspath(conftest_cache()))
+  monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", os.path.abspath(jax.config.jax_compilation_cache_dir))
   experiment = importlib.import_module("experiments.e8_sample_efficiency").EXPERIMENT
   status = common.main(experiment, ["--out", out, "--scale", "smoke", "--workers", "2", "--no-results-md"])
   assert status == 0
@@ -93,8 +94,3 @@ def test_workers_split_the_cells_and_the_parent_reports(root, monkeypatch):
   assert "[e8_sample_efficiency 1/1 of shard 0/2]" in logs[0] and "shard 1/2: no cells" in logs[1]
   with open(os.path.join(out, experiment.name, "results.json")) as f:
     assert [c["tasks"]["reach_target"]["episodes"] for c in json.load(f)["cells"]] == [SMOKE.episodes]
-
-
-def conftest_cache() -> str:
-  import jax
-  return jax.config.jax_compilation_cache_dir

@@ -1,9 +1,12 @@
-"""Model throughput: M3AE multi-scale encoding (images/s) and InstructRL policy BC steps (steps/s).
+"""Model throughput: M3AE encoding (images/s), M3AE pretraining steps and InstructRL BC steps (steps/s).
 
 Encoder: encode_multiscale on (image, 64-token instruction) pairs, the feature-extraction workload
 of InstructRL, for each image size and compute dtype (params stay float32; "bfloat16" computes in
 bf16). Policy: one jitted AdamW behaviour-cloning step on a batch of context windows of cached
 features (paper: batch 512, context 4, K = 3 cameras, features = depth x width of the encoder).
+Pretraining: one jitted M3AE masked-modelling step (paired batch + a quarter as many text-only
+sentences, 64 tokens) with the text terms' softmax over the whole vocabulary ("full") or over
+--corpus-vocabulary ids ("corpus", what `mjx-instruct pretrain` does; our caption corpus holds ~440).
 
 Each timing is the median of --repeats runs after --warmup runs (two warm-ups at least: the first
 call compiles, and a dtype change between calls would compile again).
@@ -28,8 +31,10 @@ import numpy as np
 
 from mjx_instruct.models import m3ae
 from mjx_instruct.models import policy as pol
+from mjx_instruct.models import pretrain
 
 TINY_ENCODER = dict(width=64, depth=2, heads=2)
+TINY_DECODER = dict(decoder_width=64, decoder_depth=1, decoder_heads=2)
 TINY_POLICY = dict(width=64, depth=2, heads=2)
 
 
@@ -61,6 +66,41 @@ def bench_encoder(args, image_size: int, dtype: str) -> dict:
       "batch": args.encoder_batch, "text_length": args.text_length, "feature_dim": int(out.shape[-1]),
       "finite": bool(jnp.all(jnp.isfinite(out))), "median_s": median, "images_per_s": args.encoder_batch / median,
       "times_s": times,
+  }
+
+
+def bench_pretrain(args, dtype: str, softmax: str) -> dict:
+  overrides = {**TINY_ENCODER, **TINY_DECODER} if args.tiny else {}
+  config = m3ae.m3ae_config(args.encoder, dtype=dtype, **overrides)
+  rng = np.random.default_rng(0)
+  corpus = np.sort(rng.choice(m3ae.VOCAB_SIZE, args.corpus_vocabulary, replace=False)).astype(np.int32)
+  objective = pretrain.m3ae_objective(config, corpus if softmax == "corpus" else None)
+  optimizer = pretrain.make_optimizer(pretrain.OptimizerConfig())
+
+  def text(batch):
+    padding = (np.arange(args.text_length)[None] >= 24).repeat(batch, 0).astype(np.float32)
+    return np.where(padding > 0, corpus[0], rng.choice(corpus, (batch, args.text_length))).astype(np.int32), padding
+
+  size = args.image_sizes[0]
+  batch = jax.device_put(pretrain.batch_dict(
+      (rng.integers(0, 256, (args.pretrain_batch, size, size, 3), dtype=np.uint8), *text(args.pretrain_batch)),
+      text(max(args.pretrain_batch // 4, 1))))
+  params = jax.jit(objective.init)(jax.random.PRNGKey(0), batch)
+  step = jax.jit(pretrain.make_train_step(objective, optimizer), donate_argnums=(0, 1))
+  state = {"params": params, "opt_state": optimizer.init(params), "metrics": None}
+
+  def run():
+    state["params"], state["opt_state"], state["metrics"] = step(
+        state["params"], state["opt_state"], batch, jax.random.PRNGKey(1))
+    return state["metrics"]["loss"]
+
+  times = _time(run, args.warmup, args.repeats)
+  median = statistics.median(times)
+  return {
+      "bench": "pretrain", "model": args.encoder, "tiny": args.tiny, "image_size": size, "dtype": dtype,
+      "softmax": softmax, "vocabulary": args.corpus_vocabulary if softmax == "corpus" else m3ae.VOCAB_SIZE,
+      "batch": args.pretrain_batch, "finite": bool(state["metrics"]["all_finite"] == 1.0), "median_s": median,
+      "steps_per_s": 1.0 / median, "times_s": times,
   }
 
 
@@ -103,6 +143,8 @@ def main(argv=None):
   parser.add_argument("--dtypes", nargs="+", default=["float32", "bfloat16"], choices=["float32", "bfloat16"])
   parser.add_argument("--encoder-batch", type=int, default=64)
   parser.add_argument("--text-length", type=int, default=64)
+  parser.add_argument("--pretrain-batch", type=int, default=128, help="image-caption pairs per pretraining step")
+  parser.add_argument("--corpus-vocabulary", type=int, default=500, help="distinct token ids of the corpus")
   parser.add_argument("--policy-batch", type=int, default=512)
   parser.add_argument("--context", type=int, default=4)
   parser.add_argument("--cameras", type=int, default=3)
@@ -115,6 +157,7 @@ def main(argv=None):
   parser.add_argument("--repeats", type=int, default=10)
   parser.add_argument("--skip-encoder", action="store_true")
   parser.add_argument("--skip-policy", action="store_true")
+  parser.add_argument("--skip-pretrain", action="store_true")
   parser.add_argument("--tiny", action="store_true", help="tiny widths/depths, for a CPU smoke run")
   parser.add_argument("--json", default=None, help="write full results here")
   args = parser.parse_args(argv)
@@ -127,6 +170,8 @@ def main(argv=None):
     if not args.skip_encoder:
       for size in args.image_sizes:
         results.append(bench_encoder(args, size, dtype))
+    if not args.skip_pretrain:
+      results += [bench_pretrain(args, dtype, softmax) for softmax in ("full", "corpus")]
     if not args.skip_policy:
       results.append(bench_policy(args, dtype, feature_dim))
 
@@ -143,6 +188,11 @@ def main(argv=None):
       name = r["model"] + (" (tiny)" if r["tiny"] else "")
       print(f"encoder {name:>5} {r['image_size']:>4}px {r['dtype']:>8}  batch {r['batch']:>4}  "
             f"{r['images_per_s']:10.1f} images/s  (median {r['median_s'] * 1e3:.1f} ms, finite={r['finite']})")
+    elif r["bench"] == "pretrain":
+      name = r["model"] + (" (tiny)" if r["tiny"] else "")
+      print(f"pretrain {name:>5} {r['image_size']:>4}px {r['dtype']:>8}  batch {r['batch']:>4}  softmax over "
+            f"{r['vocabulary']:>5} ids  {r['steps_per_s']:8.2f} steps/s  (median {r['median_s'] * 1e3:.1f} ms, "
+            f"finite={r['finite']})")
     else:
       print(f"policy  d{r['width']}x{r['depth']} F={r['feature_dim']:>6} {r['dtype']:>8}  batch {r['batch']:>4}  "
             f"{r['steps_per_s']:10.2f} steps/s   (median {r['median_s'] * 1e3:.1f} ms, finite={r['finite']})")

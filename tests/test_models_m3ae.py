@@ -153,7 +153,7 @@ def test_pretraining_loss_decreases_on_synthetic_pairs():
   optimizer = pretrain.make_optimizer(pretrain.OptimizerConfig(learning_rate=2e-3, warmup_steps=5, weight_decay=0.01))
   logged = []
   params, _, history = pretrain.pretrain(
-      pretrain.m3ae_objective(config), optimizer, _synthetic_pairs(16, 0), num_steps=80,
+      pretrain.m3ae_objective(config, np.arange(60)), optimizer, _synthetic_pairs(16, 0), num_steps=80,
       rng=key(0), text_batches=_synthetic_text(16, 1), on_step=lambda s, p, o, m: logged.append(s), log_every=4)
   assert logged == list(range(4, 81, 4))
   assert {"image_loss", "text_loss", "text_only_loss", "grad_norm"} <= set(history[-1])
@@ -174,6 +174,29 @@ def test_loss_terms_follow_paper_weights(tiny):
   expected = metrics["image_loss"] + 0.5 * metrics["text_loss"] + 0.1 * metrics["text_only_loss"]
   np.testing.assert_allclose(loss, expected, rtol=1e-6)
   assert bool(jnp.isfinite(loss))
+
+
+def test_corpus_vocabulary_softmax_scores_the_same_targets(tiny):
+  config, params = tiny
+  images, tokens, padding = _inputs()
+  batch = {"images": images, "tokens": tokens, "padding_mask": padding}
+  full = jax.jit(pretrain.m3ae_objective(config).loss)
+  _, reference = full(params, batch, key(3))
+  # The whole vocabulary as the corpus is the full softmax.
+  _, same = jax.jit(pretrain.m3ae_objective(config, np.arange(config.vocab_size)).loss)(params, batch, key(3))
+  np.testing.assert_allclose(same["text_loss"], reference["text_loss"], rtol=1e-6)
+  # The data's own ids: the same masked targets under a smaller normaliser, so each target's
+  # log-probability rises and the loss falls; the pixels are untouched.
+  vocabulary = pretrain.corpus_vocabulary(tokens)
+  assert len(vocabulary) < config.vocab_size
+  _, corpus = jax.jit(pretrain.m3ae_objective(config, vocabulary).loss)(params, batch, key(3))
+  assert 0.0 < corpus["text_loss"] < reference["text_loss"]
+  np.testing.assert_allclose(corpus["image_loss"], reference["image_loss"], rtol=1e-6)
+  x = jnp.asarray(np.random.default_rng(0).normal(size=(2, 5, config.decoder_width)), jnp.float32)
+  head = m3ae.TokenHead(config.vocab_size)
+  head_params = head.init(key(1), x)
+  np.testing.assert_allclose(head.apply(head_params, x, jnp.asarray(vocabulary)),
+                             head.apply(head_params, x)[..., vocabulary], rtol=1e-6)
 
 
 def test_decay_mask_only_kernels(tiny):

@@ -191,6 +191,26 @@ def _gather(x: jax.Array, ids: jax.Array) -> jax.Array:
   return jnp.take_along_axis(x, ids.reshape(ids.shape + (1,) * (x.ndim - 2)), axis=1)
 
 
+class TokenHead(nn.Module):
+  """Token logits, float32 (a bf16 softmax over 30522 classes is too coarse for the loss).
+
+  Parameters are nn.Dense's (kernel [D, vocab_size], bias [vocab_size]), so checkpoints map one to one.
+  vocabulary: optional int32 [V] ids; logits are then computed for those columns only, [..., V]. A
+  pretraining corpus uses ~1k of the 30522 wordpieces, and the full [B, L, 30522] logits and their
+  softmax would otherwise cost more than the rest of the model together.
+  """
+
+  vocab_size: int
+
+  @nn.compact
+  def __call__(self, x: jax.Array, vocabulary: jax.Array | None = None) -> jax.Array:
+    kernel = self.param("kernel", nn.initializers.xavier_uniform(), (x.shape[-1], self.vocab_size))
+    bias = self.param("bias", nn.initializers.zeros, (self.vocab_size,))
+    if vocabulary is not None:
+      kernel, bias = jnp.take(kernel, vocabulary, axis=1), jnp.take(bias, vocabulary)
+    return jnp.dot(x.astype(jnp.float32), kernel) + bias
+
+
 class M3AEDecoder(nn.Module):
   """Fills dropped positions with mask tokens and predicts pixels and token logits."""
 
@@ -207,8 +227,7 @@ class M3AEDecoder(nn.Module):
     self.text_type = _token_param(self, "text_type", cfg.decoder_width)
     self.transformer = tfm.Encoder(cfg.decoder_width, cfg.decoder_depth, cfg.decoder_heads, cfg.mlp_ratio, dtype)
     self.image_head = nn.Dense(cfg.patch_size * cfg.patch_size * 3, dtype=dtype, kernel_init=init)
-    # Logits stay float32: a bf16 softmax over 30522 classes is too coarse for the loss.
-    self.text_head = nn.Dense(cfg.vocab_size, dtype=jnp.float32, kernel_init=init)
+    self.text_head = TokenHead(cfg.vocab_size)
 
   def _unshuffle(self, kept: jax.Array, restore: jax.Array, mask_token: jax.Array) -> jax.Array:
     batch, length = restore.shape
@@ -217,11 +236,12 @@ class M3AEDecoder(nn.Module):
 
   def __call__(
       self, encoded: jax.Array, image_restore: jax.Array | None, image_grid: tuple[int, int] | None,
-      text_restore: jax.Array | None, text_padding: jax.Array | None,
+      text_restore: jax.Array | None, text_padding: jax.Array | None, vocabulary: jax.Array | None = None,
   ) -> tuple[jax.Array | None, jax.Array | None]:
     """encoded: encoder output [B, 1 + kept patches + kept tokens, D] in that order.
 
-    Returns (pixels [B, P, p*p*3] or None, token logits float32 [B, L, vocab] or None).
+    Returns (pixels [B, P, p*p*3] or None, token logits float32 [B, L, V] or None), V = vocab_size,
+    or len(vocabulary) when given (see TokenHead).
     """
     cfg = self.config
     x = self.input_projection(encoded)
@@ -246,16 +266,16 @@ class M3AEDecoder(nn.Module):
     mask = tfm.key_mask_from_padding(jnp.concatenate(paddings, axis=1))
     decoded, _ = self.transformer(jnp.concatenate(parts, axis=1), mask)
     pixels = None if image_restore is None else self.image_head(decoded[:, 1:1 + num_patches])
-    logits = None if text_restore is None else self.text_head(decoded[:, 1 + num_patches:])
+    logits = None if text_restore is None else self.text_head(decoded[:, 1 + num_patches:], vocabulary)
     return pixels, logits
 
 
 class M3AE(nn.Module):
   """Encoder + decoder for masked pretraining. Needs the "masking" rng.
 
-  __call__(images, tokens, padding_mask) returns a dict:
+  __call__(images, tokens, padding_mask, vocabulary=None) returns a dict:
     pixels [B, P, p*p*3] / target_pixels [B, P, p*p*3] / image_masked [B, P]   (if images given)
-    logits [B, L, vocab] / text_masked [B, L]                                  (if tokens given)
+    logits [B, L, V] / text_masked [B, L]                                      (if tokens given)
   where *_masked is 1.0 at positions the encoder did not see.
   """
 
@@ -265,7 +285,8 @@ class M3AE(nn.Module):
     self.encoder = M3AEEncoder(self.config)
     self.decoder = M3AEDecoder(self.config)
 
-  def __call__(self, images: jax.Array | None, tokens: jax.Array | None, padding_mask: jax.Array | None) -> dict:
+  def __call__(self, images: jax.Array | None, tokens: jax.Array | None, padding_mask: jax.Array | None,
+               vocabulary: jax.Array | None = None) -> dict:
     cfg = self.config
     out = {}
     image_x = text_x = image_restore = text_restore = image_grid = kept_padding = None
@@ -285,7 +306,7 @@ class M3AE(nn.Module):
       text_x = _gather(embedded, keep_ids)
       kept_padding = _gather(padding_mask, keep_ids)
     encoded, _, _ = self.encoder.encode_embeddings(image_x, text_x, kept_padding)
-    pixels, logits = self.decoder(encoded, image_restore, image_grid, text_restore, padding_mask)
+    pixels, logits = self.decoder(encoded, image_restore, image_grid, text_restore, padding_mask, vocabulary)
     if pixels is not None:
       out["pixels"] = pixels.astype(jnp.float32)
     if logits is not None:

@@ -87,9 +87,31 @@ def masked_token_cross_entropy(logits: jax.Array, tokens: jax.Array, weights: ja
   return loss, jnp.mean(jnp.sum(correct * weights, axis=-1) / count)
 
 
-def m3ae_objective(config: m3ae_lib.M3AEConfig) -> Objective:
-  """Batch keys: images, tokens, padding_mask and optionally text_tokens, text_padding_mask."""
+def corpus_vocabulary(*token_arrays: np.ndarray) -> np.ndarray:
+  """The sorted distinct token ids of a corpus (int32 [V]), for m3ae_objective's `vocabulary`."""
+  return np.unique(np.concatenate([np.asarray(t).ravel() for t in token_arrays])).astype(np.int32)
+
+
+def m3ae_objective(config: m3ae_lib.M3AEConfig, vocabulary: np.ndarray | None = None) -> Objective:
+  """Batch keys: images, tokens, padding_mask and optionally text_tokens, text_padding_mask.
+
+  vocabulary: the token ids the data can hold (`corpus_vocabulary`); the text terms are then a
+  softmax over those ids only (the same targets; the tokens that never occur drop out of the
+  normaliser), which makes the text head ~30x cheaper. Every token of every batch must be in it.
+  None: a softmax over the whole vocabulary, as M3AE.
+  """
   model = m3ae_lib.M3AE(config)
+  if vocabulary is None:
+    compact = targets = None
+  else:
+    vocabulary = np.asarray(vocabulary, np.int32)
+    index = np.zeros(config.vocab_size, np.int32)
+    index[vocabulary] = np.arange(len(vocabulary), dtype=np.int32)
+    compact = jnp.asarray(vocabulary)
+    targets = jnp.asarray(index)
+
+  def target(tokens):
+    return tokens if targets is None else targets[tokens]
 
   def init(rng, batch):
     params_rng, masking_rng = jax.random.split(rng)
@@ -98,18 +120,19 @@ def m3ae_objective(config: m3ae_lib.M3AEConfig) -> Objective:
 
   def loss(params, batch, rng):
     paired_rng, text_rng = jax.random.split(rng)
-    out = model.apply({"params": params}, batch["images"], batch["tokens"], batch["padding_mask"],
+    out = model.apply({"params": params}, batch["images"], batch["tokens"], batch["padding_mask"], compact,
                       rngs={"masking": paired_rng})
     image_loss = masked_patch_mse(out["pixels"], out["target_pixels"], out["image_masked"])
     text_weights = out["text_masked"] * (1.0 - batch["padding_mask"])
-    text_loss, text_accuracy = masked_token_cross_entropy(out["logits"], batch["tokens"], text_weights)
+    text_loss, text_accuracy = masked_token_cross_entropy(out["logits"], target(batch["tokens"]), text_weights)
     total = config.image_loss_weight * image_loss + config.text_loss_weight * text_loss
     metrics = {"image_loss": image_loss, "text_loss": text_loss, "text_accuracy": text_accuracy}
     if "text_tokens" in batch:
-      text_out = model.apply({"params": params}, None, batch["text_tokens"], batch["text_padding_mask"],
+      text_out = model.apply({"params": params}, None, batch["text_tokens"], batch["text_padding_mask"], compact,
                              rngs={"masking": text_rng})
       weights = text_out["text_masked"] * (1.0 - batch["text_padding_mask"])
-      text_only_loss, text_only_accuracy = masked_token_cross_entropy(text_out["logits"], batch["text_tokens"], weights)
+      text_only_loss, text_only_accuracy = masked_token_cross_entropy(
+          text_out["logits"], target(batch["text_tokens"]), weights)
       total = total + config.text_only_loss_weight * text_only_loss
       metrics.update(text_only_loss=text_only_loss, text_only_accuracy=text_only_accuracy)
     metrics["loss"] = total

@@ -63,6 +63,9 @@ class PretrainConfig:
   seed: int = 0
   checkpoint_every: int = 250
   probe_scenes: int = 600  # held-out scenes for the probe (2/3 fit, 1/3 test)
+  # M3AE's text terms as a softmax over all 30522 wordpieces; False: over the ids the data holds
+  # (`pretrain.m3ae_objective`'s vocabulary; same targets, ~30x cheaper text head).
+  full_vocabulary_softmax: bool = False
 
   def __post_init__(self):
     if self.objective not in OBJECTIVES:
@@ -113,6 +116,10 @@ class CaptionData:
   text_tokens: np.ndarray   # int32 [M, L] text-only corpus
   text_padding: np.ndarray
 
+  @property
+  def vocabulary(self) -> np.ndarray:
+    return pretrain_lib.corpus_vocabulary(self.tokens, self.text_tokens)
+
 
 def make_caption_data(config: PretrainConfig, tokenizer: Tokenizer, scene: captions_lib.CaptionScene) -> CaptionData:
   layouts, images = scene.render_batch(jax.random.PRNGKey(config.seed), config.scenes)
@@ -155,7 +162,8 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
       f"{len(data.text_tokens)} text-only sentences")
 
   objective = (pretrain_lib.clip_objective(config.clip_config()) if config.objective == "clip"
-               else pretrain_lib.m3ae_objective(config.m3ae_config()))
+               else pretrain_lib.m3ae_objective(
+                   config.m3ae_config(), None if config.full_vocabulary_softmax else data.vocabulary))
   optimizer = pretrain_lib.make_optimizer(pretrain_lib.OptimizerConfig(
       learning_rate=config.learning_rate, warmup_steps=config.warmup_steps, total_steps=config.steps,
       clip_grad_norm=1.0))

@@ -118,7 +118,7 @@ class Scale:
         image_size=self.image_size, text_length=text_length or self.text_length, scenes=self.pretrain_scenes,
         steps=self.pretrain_steps, warmup_steps=min(100, self.pretrain_steps // 10),
         checkpoint_every=max(1, min(1000, self.pretrain_steps)), batch_size=min(64, self.pretrain_scenes),
-        probe_scenes=max(30, min(600, self.pretrain_scenes)))
+        probe_scenes=max(30, min(3000, self.pretrain_scenes)))
 
 
 SCALES = {

@@ -27,3 +27,16 @@ def test_probe_reads_quadrant_from_m3ae_features():
     images[i, row * 16:(row + 1) * 16, col * 16:(col + 1) * 16] = rng.integers(0, 256, 3)
   features = np.asarray(jax.jit(lambda x: m3ae.encode_multiscale(params, x, None, None, config=config))(images))
   assert probe.probe_accuracy(features[:120], quadrant[:120], features[120:], quadrant[120:], 4) > 0.9
+
+
+def test_tuned_probe_picks_the_ridge_that_validates_best():
+  # A weak signal spread over 100 noisy dimensions and fewer examples than dimensions: an
+  # unregularised fit chases the noise, a strong ridge averages the signal.
+  rng = np.random.default_rng(2)
+  labels = rng.integers(0, 2, 200)
+  features = (2 * labels[:, None] - 1) * 0.25 + rng.normal(size=(200, 100))
+  accuracy, ridge = probe.tuned_probe_accuracy(features[:120], labels[:120], features[120:], labels[120:], 2,
+                                               ridges=(1e-6, 1.0))
+  assert ridge == 1.0
+  assert accuracy == probe.probe_accuracy(features[:120], labels[:120], features[120:], labels[120:], 2, 1.0)
+  assert accuracy > probe.probe_accuracy(features[:120], labels[:120], features[120:], labels[120:], 2, 1e-6) + 0.1

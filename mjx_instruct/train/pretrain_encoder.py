@@ -10,9 +10,9 @@ captions. Both are a pure function of the seed, and the batch of step t is a pur
 (seed, t), so a killed run that restarts from its last checkpoint continues exactly where an
 uninterrupted run would be.
 
-The probe (`probe.json`) fits linear classifiers on frozen image-only features of held-out scenes
-(colour, shape and left/centre/right of object 0) for the pretrained encoder and for the same
-architecture at random init.
+The probe (in `summary.json`) fits linear classifiers on frozen image-only features of held-out
+scenes (colour, shape and left/centre/right of object 0) for the pretrained encoder and for the same
+architecture at random init, each at the ridge that validates best for it.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ class PretrainConfig:
   warmup_steps: int = 100
   seed: int = 0
   checkpoint_every: int = 250
-  probe_scenes: int = 600  # held-out scenes for the probe (2/3 fit, 1/3 test)
+  probe_scenes: int = 3000  # held-out scenes for the probe (2/3 fit, 1/3 test: +-1.5% at 1,000)
   # M3AE's text terms as a softmax over all 30522 wordpieces; False: over the ids the data holds
   # (`pretrain.m3ae_objective`'s vocabulary; same targets, ~30x cheaper text head).
   full_vocabulary_softmax: bool = False
@@ -260,8 +260,8 @@ def probe(config: PretrainConfig, encoder_params: dict, scene: captions_lib.Capt
     if not np.all(np.isfinite(features)):
       raise FloatingPointError(f"non-finite {name} features in the probe")
     results[name] = {
-        prop: probe_lib.probe_accuracy(features[:split], y[:split], features[split:], y[split:],
-                                       captions_lib.PROBE_CLASSES[prop], ridge=1e-1)
+        prop: probe_lib.tuned_probe_accuracy(features[:split], y[:split], features[split:], y[split:],
+                                             captions_lib.PROBE_CLASSES[prop])[0]
         for prop, y in labels.items()}
   results["chance"] = {prop: float(np.max(np.bincount(y[split:])) / len(y[split:])) for prop, y in labels.items()}
   return results

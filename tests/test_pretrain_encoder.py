@@ -1,10 +1,12 @@
 """Caption scenes and encoder pretraining: captions say what the layout holds, runs resume exactly."""
 
 import dataclasses
+import os
 import re
 
 import jax
 import numpy as np
+import orbax.checkpoint as ocp
 import pytest
 
 from mjx_instruct.data import captions
@@ -81,6 +83,21 @@ def check_policy_encoder_starts_from(run_dir):
   _, frozen = BCModel.create(config, pretrain.image_size).initial_params(jax.random.key(1))
   for a, b in zip(jax.tree.leaves(frozen["encoder"]), jax.tree.leaves(loaded)):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+  # The run's encoder/ folder (raw parameters, no component key) names the same encoder.
+  inner = config_lib.apply_overrides(config, [f"encoder.checkpoint={os.path.join(run_dir, pretrain_lib.ENCODER_DIR)}"])
+  _, frozen_inner = BCModel.create(inner, pretrain.image_size).initial_params(jax.random.key(1))
+  jax.tree.map(np.testing.assert_array_equal, frozen_inner, frozen)
+  # A pytree that is not a component dict, or one of another width, is refused before training starts.
+  raw = os.path.join(os.path.dirname(run_dir), f"{os.path.basename(run_dir)}-raw")
+  checkpointer = ocp.StandardCheckpointer()
+  checkpointer.save(raw, loaded[pretrain.objective])
+  checkpointer.wait_until_finished()
+  with pytest.raises(ValueError, match="not components of this encoder"):
+    BCModel.create(config_lib.apply_overrides(config, [f"encoder.checkpoint={raw}"]),
+                   pretrain.image_size).initial_params(jax.random.key(1))
+  wider = config_lib.apply_overrides(config, [f"encoder.width={2 * pretrain.width}"])
+  with pytest.raises(ValueError, match="does not match the configured encoder"):
+    BCModel.create(wider, pretrain.image_size).initial_params(jax.random.key(1))
 
 
 def test_clip_rl_encoder_pretrains_on_the_same_pairs_and_loads_into_the_policy(tmp_path):

@@ -28,12 +28,30 @@ def load_encoder_params(path: str) -> dict:
   import orbax.checkpoint as ocp
   from mjx_instruct.train import pretrain_encoder
   path = os.path.abspath(path)
-  if os.path.exists(os.path.join(path, pretrain_encoder.CONFIG_FILE)):
-    return pretrain_encoder.load_encoder(path)[1]
+  run_dir = os.path.dirname(path) if os.path.basename(path) == pretrain_encoder.ENCODER_DIR else path
+  if os.path.exists(os.path.join(run_dir, pretrain_encoder.CONFIG_FILE)):  # the run, or its encoder/ folder
+    return pretrain_encoder.load_encoder(run_dir)[1]
   if not os.path.isdir(path):
     raise ValueError(f"encoder.checkpoint {path!r} does not exist; point it at an encoder pretraining run "
                      "or an Orbax pytree of encoder parameters, or leave it empty for random init")
   return ocp.StandardCheckpointer().restore(path)
+
+
+def check_encoder_components(loaded: dict, expected: dict) -> None:
+  """Loaded encoder components must be some of this encoder's, with its parameter names and shapes."""
+  unknown = sorted(set(loaded) - set(expected))
+  if unknown:
+    raise ValueError(f"encoder.checkpoint holds {unknown[:4]}{'...' if len(unknown) > 4 else ''}, not components "
+                     f"of this encoder ({sorted(expected)}); point it at an encoder pretraining run (the folder "
+                     "with pretrain_config.json) or an Orbax pytree of the component dict, e.g. {'m3ae': params}")
+  for name, params in loaded.items():
+    got = {jax.tree_util.keystr(k): tuple(v.shape) for k, v in jax.tree_util.tree_leaves_with_path(params)}
+    want = {jax.tree_util.keystr(k): tuple(v.shape) for k, v in jax.tree_util.tree_leaves_with_path(expected[name])}
+    if got != want:
+      diff = sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k))
+      raise ValueError(f"encoder.checkpoint's {name!r} does not match the configured encoder at {diff[:3]} "
+                       f"(checkpoint {[got.get(k) for k in diff[:3]]}, config {[want.get(k) for k in diff[:3]]}); "
+                       "set encoder.width/depth/heads/patch_size and text_length to the pretraining run's")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,8 +84,9 @@ class BCModel:
   def init(self, rng: jax.Array, encoder_params: dict | None = None) -> tuple[dict, dict]:
     """-> (trainable, frozen). encoder_params (e.g. pretrained components) replace those of the random init."""
     rng_encoder, rng_policy = jax.random.split(rng)
-    encoder_params = {**self.encoder.init(rng_encoder, self.image_size, self.config.encoder.text_length),
-                      **(encoder_params or {})}
+    random_init = self.encoder.init(rng_encoder, self.image_size, self.config.encoder.text_length)
+    check_encoder_components(encoder_params or {}, random_init)
+    encoder_params = {**random_init, **(encoder_params or {})}
     policy = policy_lib.init_policy(rng_policy, self.config.policy, self.feature_dim)
     learn = {k: v for k, v in encoder_params.items() if self.component_trainable(k)}
     fixed = {k: v for k, v in encoder_params.items() if not self.component_trainable(k)}

@@ -208,8 +208,9 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
   encoder_dir = os.path.abspath(os.path.join(out_dir, ENCODER_DIR))
   encoder_params = _encoder_part(config, params)
   if not os.path.exists(encoder_dir):
-    ocp.StandardCheckpointer().save(encoder_dir, encoder_params)
-    ocp.StandardCheckpointer().wait_until_finished()
+    checkpointer = ocp.StandardCheckpointer()  # asynchronous: wait on the instance that saves
+    checkpointer.save(encoder_dir, encoder_params)
+    checkpointer.wait_until_finished()
   accuracies = probe(config, encoder_params, scene)
   summary = {"steps": config.steps, "probe": accuracies, "config": dataclasses.asdict(config)}
   with open(os.path.join(out_dir, "summary.json"), "w") as f:

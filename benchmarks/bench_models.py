@@ -184,12 +184,11 @@ def main(argv=None):
       json.dump(report, f, indent=2)
   print(f"device: {device.device_kind} ({device.platform}), jax {jax.__version__}")
   for r in results:
+    name = r.get("model", "") + (" (tiny)" if r["tiny"] else "")
     if r["bench"] == "encoder":
-      name = r["model"] + (" (tiny)" if r["tiny"] else "")
       print(f"encoder {name:>5} {r['image_size']:>4}px {r['dtype']:>8}  batch {r['batch']:>4}  "
             f"{r['images_per_s']:10.1f} images/s  (median {r['median_s'] * 1e3:.1f} ms, finite={r['finite']})")
     elif r["bench"] == "pretrain":
-      name = r["model"] + (" (tiny)" if r["tiny"] else "")
       print(f"pretrain {name:>5} {r['image_size']:>4}px {r['dtype']:>8}  batch {r['batch']:>4}  softmax over "
             f"{r['vocabulary']:>5} ids  {r['steps_per_s']:8.2f} steps/s  (median {r['median_s'] * 1e3:.1f} ms, "
             f"finite={r['finite']})")

@@ -37,6 +37,10 @@ def load_encoder_params(path: str) -> dict:
   return ocp.StandardCheckpointer().restore(path)
 
 
+def _leaf_shapes(tree) -> dict[str, tuple[int, ...]]:
+  return {jax.tree_util.keystr(path): tuple(leaf.shape) for path, leaf in jax.tree_util.tree_leaves_with_path(tree)}
+
+
 def check_encoder_components(loaded: dict, expected: dict) -> None:
   """Loaded encoder components must be some of this encoder's, with its parameter names and shapes."""
   unknown = sorted(set(loaded) - set(expected))
@@ -45,8 +49,7 @@ def check_encoder_components(loaded: dict, expected: dict) -> None:
                      f"of this encoder ({sorted(expected)}); point it at an encoder pretraining run (the folder "
                      "with pretrain_config.json) or an Orbax pytree of the component dict, e.g. {'m3ae': params}")
   for name, params in loaded.items():
-    got = {jax.tree_util.keystr(k): tuple(v.shape) for k, v in jax.tree_util.tree_leaves_with_path(params)}
-    want = {jax.tree_util.keystr(k): tuple(v.shape) for k, v in jax.tree_util.tree_leaves_with_path(expected[name])}
+    got, want = _leaf_shapes(params), _leaf_shapes(expected[name])
     if got != want:
       diff = sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k))
       raise ValueError(f"encoder.checkpoint's {name!r} does not match the configured encoder at {diff[:3]} "

@@ -16,8 +16,9 @@ a stage that several shards need (a dataset, an encoder) is made by the first to
 the others wait. Once every cell has its result, `report` writes results.json, a markdown table
 (beside the paper's numbers) into experiments/RESULTS.md and a PNG figure.
 
-Scales: "smoke" (tests, CPU, seconds of training), "gpu" (what we run on one GPU: small images and
-encoders, stated in every table header) and "paper" (the paper's sizes).
+Scales: "smoke" (tests, CPU, seconds of training), "cpu" (what a 2-core CPU runs in an hour or two per
+experiment: the `mjx-instruct pretrain` default encoder, a small policy), "gpu" (what we run on one GPU:
+small images and encoders) and "paper" (the paper's sizes). Every table header states its scale.
 """
 
 from __future__ import annotations
@@ -126,6 +127,10 @@ SCALES = {
                    encoder_width=16, encoder_depth=2, encoder_heads=2, pretrain_steps=2, pretrain_scenes=8,
                    policy=("policy.width=16", "policy.depth=1", "policy.heads=2"), text_length=64, demo_batch=6,
                    eval_batch=4, smoke_tasks=("reach_target",), max_cells=1, encoder_sizes=("tiny/8", "tiny/16")),
+    "cpu": Scale("cpu", image_size=64, demos_per_task=100, train_steps=3000, batch=64, episodes=100,
+                 encoder="tiny/8", encoder_width=128, encoder_depth=4, encoder_heads=4, pretrain_steps=1000,
+                 pretrain_scenes=1024, policy=("policy.width=64", "policy.depth=2", "policy.heads=2"),
+                 demo_batch=50, eval_batch=100, encoder_sizes=("tiny/16", "tiny/8")),
     "gpu": Scale("gpu", image_size=64, demos_per_task=100, train_steps=5000, batch=128, episodes=100,
                  encoder="tiny/8", encoder_width=192, encoder_depth=6, encoder_heads=3, pretrain_steps=3000,
                  pretrain_scenes=4096, policy=("policy.width=256", "policy.depth=4", "policy.heads=4"),

@@ -184,6 +184,9 @@ def _cmd_pretrain(args) -> int:
   print(f"  {'features':12s} " + " ".join(f"{p:>9s}" for p in summary["probe"]["chance"]))
   for name, accuracies in summary["probe"].items():
     print(f"  {name:12s} " + " ".join(f"{a:9.1%}" for a in accuracies.values()))
+  for kind, accuracy in summary.get("grounding", {}).items():
+    print(f"masked {kind} words recovered: {accuracy['matched']:.1%} with the caption's image, "
+          f"{accuracy['shuffled']:.1%} with another scene's")
   return 0
 
 

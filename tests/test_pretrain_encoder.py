@@ -1,6 +1,7 @@
 """Caption scenes and encoder pretraining: captions say what the layout holds, runs resume exactly."""
 
 import dataclasses
+import json
 import os
 import re
 
@@ -66,8 +67,19 @@ def test_resumed_pretraining_equals_uninterrupted_and_config_is_guarded(tmp_path
   assert whole["probe"] == staged["probe"]
   check_policy_encoder_starts_from(str(tmp_path / "whole"))
   assert set(whole["probe"]) == {"pretrained", "random_init", "chance"}
+  assert whole["grounding"] == staged["grounding"]
+  for kind in ("colour", "shape"):
+    assert set(whole["grounding"][kind]) == {"matched", "shuffled"}
+    assert all(0.0 <= a <= 1.0 for a in whole["grounding"][kind].values())
   with pytest.raises(ValueError, match="different config"):
     pretrain_lib.pretrain_encoder(dataclasses.replace(TINY, steps=5), str(tmp_path / "whole"))
+  # A run written before the masking fields existed still resumes under the defaults.
+  config_path = tmp_path / "whole" / pretrain_lib.CONFIG_FILE
+  old = {k: v for k, v in json.loads(config_path.read_text()).items() if not k.endswith("mask_ratio")}
+  config_path.write_text(json.dumps(old))
+  assert pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "whole"), log=lambda *_: None)["probe"] == whole["probe"]
+  with pytest.raises(ValueError, match="image_mask_ratio"):
+    pretrain_lib.pretrain_encoder(dataclasses.replace(TINY, image_mask_ratio=0.5), str(tmp_path / "whole"))
   with pytest.raises(ValueError, match="not a finished pretraining run"):
     pretrain_lib.load_encoder(str(tmp_path / "missing"))
 
@@ -108,3 +120,23 @@ def test_clip_rl_encoder_pretrains_on_the_same_pairs_and_loads_into_the_policy(t
   check_policy_encoder_starts_from(out)
   with pytest.raises(ValueError, match="unknown objective"):
     pretrain_lib.PretrainConfig(objective="mae")
+
+
+def test_word_grounding_counts_masked_words_with_own_and_other_images():
+  # Image b shows "scene b"; the stub reads words correctly only from its own caption's image.
+  rows, length = 6, 5
+  images = np.arange(rows, dtype=np.uint8)[:, None, None, None] * np.ones((1, 2, 2, 3), np.uint8)
+  tokens = np.tile(np.array([7, 100, 8, 101, 0]), (rows, 1))
+  padding = np.zeros((rows, length), np.float32)
+  padding[:, -1] = 1.0  # padding positions are never counted, even where the id is a word
+
+  def predict(images, tokens, padding, rng):
+    own = images[:, 0, 0, 0] == np.arange(rows)
+    masked = np.zeros(tokens.shape)
+    masked[:, rng % 2::2] = 1.0  # a different masking per rng
+    return np.where(own[:, None], tokens, -1), masked
+
+  result = pretrain_lib.word_grounding(predict, images, tokens, padding, {100, 101, 0}, rngs=[0, 1])
+  assert result == {"matched": 1.0, "shuffled": 0.0}
+  none = pretrain_lib.word_grounding(predict, images, tokens, padding, {5}, rngs=[0])
+  assert np.isnan(none["matched"]) and np.isnan(none["shuffled"])

@@ -18,6 +18,7 @@ architecture at random init, each at the ridge that validates best for it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import time
@@ -33,6 +34,7 @@ from mjx_instruct.models import clip as clip_lib
 from mjx_instruct.models import m3ae as m3ae_lib
 from mjx_instruct.models import pretrain as pretrain_lib
 from mjx_instruct.models import probe as probe_lib
+from mjx_instruct.tasks import colors
 
 CONFIG_FILE = "pretrain_config.json"
 OBJECTIVES = ("m3ae", "clip")
@@ -66,6 +68,10 @@ class PretrainConfig:
   # M3AE's text terms as a softmax over all 30522 wordpieces; False: over the ids the data holds
   # (`pretrain.m3ae_objective`'s vocabulary; same targets, ~30x cheaper text head).
   full_vocabulary_softmax: bool = False
+  # M3AE's masking (0.75 each). A 5 cm object covers ~2 of the 64 patches at 64 px, so at 0.75 the
+  # encoder sees none of it in about half the pairs: lower image_mask_ratio shows it more often.
+  image_mask_ratio: float = 0.75
+  text_mask_ratio: float = 0.75
 
   def __post_init__(self):
     if self.objective not in OBJECTIVES:
@@ -76,7 +82,8 @@ class PretrainConfig:
 
   def m3ae_config(self) -> m3ae_lib.M3AEConfig:
     return m3ae_lib.m3ae_config(self.model, decoder_width=self.decoder_width, decoder_depth=self.decoder_depth,
-                                decoder_heads=self.decoder_heads, **self._sized())
+                                decoder_heads=self.decoder_heads, image_mask_ratio=self.image_mask_ratio,
+                                text_mask_ratio=self.text_mask_ratio, **self._sized())
 
   def clip_config(self) -> clip_lib.CLIPConfig:
     return clip_lib.clip_config(self.model, **self._sized())
@@ -96,8 +103,8 @@ def _check_run_dir(config: PretrainConfig, out_dir: str) -> None:
   path = os.path.join(out_dir, CONFIG_FILE)
   wanted = dataclasses.asdict(config)
   if os.path.exists(path):
-    with open(path) as f:
-      stored = json.load(f)
+    with open(path) as f:  # fields added since the run was made take their defaults
+      stored = {**dataclasses.asdict(PretrainConfig()), **json.load(f)}
     if stored != wanted:
       changed = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
       raise ValueError(f"{out_dir} holds a pretraining run with a different config (fields {changed}); "
@@ -213,6 +220,8 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
     checkpointer.wait_until_finished()
   accuracies = probe(config, encoder_params, scene)
   summary = {"steps": config.steps, "probe": accuracies, "config": dataclasses.asdict(config)}
+  if config.objective == "m3ae":
+    summary["grounding"] = caption_grounding(config, params, scene, tokenizer, data.vocabulary)
   with open(os.path.join(out_dir, "summary.json"), "w") as f:
     json.dump(summary, f, indent=2)
   return summary
@@ -266,3 +275,54 @@ def probe(config: PretrainConfig, encoder_params: dict, scene: captions_lib.Capt
         for prop, y in labels.items()}
   results["chance"] = {prop: float(np.max(np.bincount(y[split:])) / len(y[split:])) for prop, y in labels.items()}
   return results
+
+
+GROUNDING_SCENES = 256
+
+
+def word_grounding(predict, images: np.ndarray, tokens: np.ndarray, padding: np.ndarray, word_ids,
+                   rngs: list) -> dict[str, float]:
+  """Masked-token accuracy at the positions holding one of `word_ids`, with each caption's own image
+  ("matched") and with the next caption's ("shuffled"). Equal values: the text head ignores the image.
+
+  predict(images, tokens, padding, rng) -> (predicted token ids [B, L], masked [B, L], 1 where hidden);
+  every rng gives one random masking, the same for both pairings.
+  """
+  is_word = np.isin(tokens, np.asarray(list(word_ids))) & (padding == 0)
+  result = {}
+  for pairing, paired_images in (("matched", images), ("shuffled", np.roll(images, 1, axis=0))):
+    hits = total = 0
+    for rng in rngs:
+      predicted, masked = (np.asarray(a) for a in predict(paired_images, tokens, padding, rng))
+      chosen = is_word & (masked > 0)
+      hits += int(np.sum(predicted[chosen] == tokens[chosen]))
+      total += int(np.sum(chosen))
+    result[pairing] = hits / total if total else float("nan")
+  return result
+
+
+def caption_grounding(config: PretrainConfig, params: dict, scene: captions_lib.CaptionScene, tokenizer: Tokenizer,
+                      vocabulary: np.ndarray) -> dict:
+  """Whether pretraining learned to read the image: how often the M3AE recovers masked colour and shape
+  words of held-out captions from the left-shoulder view, with the right image and with another scene's."""
+  seed = config.seed + 2_000_003
+  layouts, images = scene.render_batch(jax.random.PRNGKey(seed), GROUNDING_SCENES)
+  text_rng = np.random.default_rng(seed)
+  tokens, padding = tokenizer([captions_lib.caption(layouts, i, text_rng) for i in range(GROUNDING_SCENES)])
+  columns = jax.numpy.asarray(pretrain_lib.corpus_vocabulary(vocabulary, tokens))
+  model = m3ae_lib.M3AE(config.m3ae_config())
+
+  @jax.jit
+  def predict(params, images, tokens, padding, rng):
+    out = model.apply({"params": params}, images, tokens, padding, columns, rngs={"masking": rng})
+    return columns[jax.numpy.argmax(out["logits"], axis=-1)], out["text_masked"]
+
+  def ids_of(words):
+    ids, pad = tokenizer(list(words))
+    return set(ids[pad == 0].tolist())
+
+  words = {"colour": ids_of(colors.COLOR_NAMES),
+           "shape": ids_of(w for names in captions_lib.SHAPE_WORDS.values() for w in names)}
+  rngs = [jax.random.PRNGKey(seed + k) for k in range(4)]
+  return {kind: word_grounding(functools.partial(predict, params), images[:, 1], tokens, padding, ids, rngs)
+          for kind, ids in words.items()}

@@ -262,7 +262,7 @@ def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: 
 
   def make():  # pretraining writes summary.json last
     ctx.log(f"encoder: pretraining {objective} {config.model} for {config.steps} steps -> {path}")
-    if pretrain_lib.pretrain_encoder(config, path, log=ctx.log, deadline=ctx.deadline) is None:
+    if pretrain_lib.pretrain_encoder(config, path, log=ctx.log, deadline=ctx.deadline, progress=False) is None:
       raise OutOfTime("time budget spent during encoder pretraining")
   return make_once(ctx, path, os.path.join(path, "summary.json"), f"encoder pretraining {path}", make)
 

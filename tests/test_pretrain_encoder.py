@@ -59,7 +59,10 @@ def test_instruction_corpus_holds_task_instructions():
 
 def test_resumed_pretraining_equals_uninterrupted_and_config_is_guarded(tmp_path):
   whole = pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "whole"), log=lambda *_: None)
-  assert pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "staged"), stop_after=2, log=lambda *_: None) is None
+  logged = []
+  assert pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "staged"), stop_after=2, log=logged.append,
+                                       progress=False) is None
+  assert any(m.startswith("pretrain step 2/4: ") and "text_loss" in m for m in logged), logged
   staged = pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "staged"), log=lambda *_: None)
   _, a = pretrain_lib.load_encoder(str(tmp_path / "whole"))
   _, b = pretrain_lib.load_encoder(str(tmp_path / "staged"))

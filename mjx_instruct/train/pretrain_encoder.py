@@ -149,12 +149,13 @@ def batch_at(data: CaptionData, config: PretrainConfig, step: int) -> dict:
 
 
 def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | None = None, log=print,
-                     deadline: float | None = None) -> dict | None:
+                     deadline: float | None = None, progress: bool = True) -> dict | None:
   """Trains (or resumes) and probes; returns the summary also written to `out_dir/summary.json`.
 
   stop_after: end this call after that many steps in total (checkpointed), for runs in stages;
   deadline: a time.monotonic() value after which the call checkpoints and ends the same way.
-  Either returns None then, and the same call without them finishes the run.
+  Either returns None then, and the same call without them finishes the run. progress=False: no
+  progress bar (the losses still go to metrics.jsonl and, every checkpoint, to `log`).
   """
   _check_run_dir(config, out_dir)
   if not 0 <= config.warmup_steps < config.steps:
@@ -188,7 +189,7 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
   history_path = os.path.join(out_dir, "metrics.jsonl")
   params, opt_state = state["params"], state["opt_state"]
   end = config.steps if stop_after is None else min(stop_after, config.steps)
-  bar = tqdm(range(start, end), initial=start, total=config.steps, desc="pretrain", unit="step")
+  bar = tqdm(range(start, end), initial=start, total=config.steps, desc="pretrain", unit="step", disable=not progress)
   for step in bar:
     params, opt_state, metrics = step_fn(params, opt_state, batch_at(data, config, step),
                                          jax.random.fold_in(rng, step))
@@ -203,6 +204,9 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
     out_of_time = deadline is not None and time.monotonic() >= deadline and done < end
     if done % config.checkpoint_every == 0 or done == end or out_of_time:
       manager.save(done, args=ocp.args.StandardSave({"params": params, "opt_state": opt_state}))
+      if not progress:
+        log(f"pretrain step {done}/{config.steps}: " + ", ".join(
+            f"{k} {float(v):.3f}" for k, v in jax.device_get(metrics).items() if k.endswith("loss")))
     if out_of_time:
       end = done
       break
@@ -282,13 +286,15 @@ GROUNDING_SCENES = 256
 
 def word_grounding(predict, images: np.ndarray, tokens: np.ndarray, padding: np.ndarray, word_ids,
                    rngs: list) -> dict[str, float]:
-  """Masked-token accuracy at the positions holding one of `word_ids`, with each caption's own image
-  ("matched") and with the next caption's ("shuffled"). Equal values: the text head ignores the image.
+  """How often the model picks the right word of a class (colours, say) at masked positions holding one,
+  with each caption's own image ("matched") and with the next caption's ("shuffled"). Choosing among
+  the class's words only separates reading the image from knowing that a colour goes there; equal
+  values mean the choice ignores the image. Chance is about 1 / len(word_ids).
 
-  predict(images, tokens, padding, rng) -> (predicted token ids [B, L], masked [B, L], 1 where hidden);
-  every rng gives one random masking, the same for both pairings.
+  predict(images, tokens, padding, rng) -> (the id among word_ids it picks per position [B, L],
+  masked [B, L], 1 where hidden); every rng gives one random masking, the same for both pairings.
   """
-  is_word = np.isin(tokens, np.asarray(list(word_ids))) & (padding == 0)
+  is_word = np.isin(tokens, np.asarray(sorted(word_ids))) & (padding == 0)
   result = {}
   for pairing, paired_images in (("matched", images), ("shuffled", np.roll(images, 1, axis=0))):
     hits = total = 0
@@ -303,26 +309,27 @@ def word_grounding(predict, images: np.ndarray, tokens: np.ndarray, padding: np.
 
 def caption_grounding(config: PretrainConfig, params: dict, scene: captions_lib.CaptionScene, tokenizer: Tokenizer,
                       vocabulary: np.ndarray) -> dict:
-  """Whether pretraining learned to read the image: how often the M3AE recovers masked colour and shape
-  words of held-out captions from the left-shoulder view, with the right image and with another scene's."""
+  """Whether pretraining learned to read the image: which colour (shape) word the M3AE picks for masked
+  colour (shape) words of held-out captions, seeing the left-shoulder view of the right scene or of another."""
   seed = config.seed + 2_000_003
   layouts, images = scene.render_batch(jax.random.PRNGKey(seed), GROUNDING_SCENES)
   text_rng = np.random.default_rng(seed)
   tokens, padding = tokenizer([captions_lib.caption(layouts, i, text_rng) for i in range(GROUNDING_SCENES)])
-  columns = jax.numpy.asarray(pretrain_lib.corpus_vocabulary(vocabulary, tokens))
+  columns = pretrain_lib.corpus_vocabulary(vocabulary, tokens)  # sorted ids
   model = m3ae_lib.M3AE(config.m3ae_config())
 
   @jax.jit
-  def predict(params, images, tokens, padding, rng):
+  def predict(params, choices, images, tokens, padding, rng):
     out = model.apply({"params": params}, images, tokens, padding, columns, rngs={"masking": rng})
-    return columns[jax.numpy.argmax(out["logits"], axis=-1)], out["text_masked"]
+    logits = out["logits"][..., jax.numpy.searchsorted(columns, choices)]
+    return choices[jax.numpy.argmax(logits, axis=-1)], out["text_masked"]
 
   def ids_of(words):
     ids, pad = tokenizer(list(words))
-    return set(ids[pad == 0].tolist())
+    return np.unique(ids[pad == 0])
 
   words = {"colour": ids_of(colors.COLOR_NAMES),
            "shape": ids_of(w for names in captions_lib.SHAPE_WORDS.values() for w in names)}
   rngs = [jax.random.PRNGKey(seed + k) for k in range(4)]
-  return {kind: word_grounding(functools.partial(predict, params), images[:, 1], tokens, padding, ids, rngs)
+  return {kind: word_grounding(functools.partial(predict, params, ids), images[:, 1], tokens, padding, ids, rngs)
           for kind, ids in words.items()}

@@ -30,7 +30,7 @@ def test_every_script_is_listed_and_cells_are_unique():
   for name in NAMES:
     experiment = importlib.import_module(f"experiments.{name}").EXPERIMENT
     assert experiment.name == name
-    for scale in ("gpu", "paper"):
+    for scale in ("cpu", "gpu", "paper"):
       cells = experiment.cells(common.SCALES[scale], (0, 1))
       assert cells and len({common.slug(c.key) for c in cells}) == len(cells)
       assert all(c.method in common.METHODS for c in cells)

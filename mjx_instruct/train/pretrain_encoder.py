@@ -12,7 +12,9 @@ uninterrupted run would be.
 
 The probe (in `summary.json`) fits linear classifiers on frozen image-only features of held-out
 scenes (colour, shape and left/centre/right of object 0) for the pretrained encoder and for the same
-architecture at random init, each at the ridge that validates best for it.
+architecture at random init, each at the ridge that validates best for it. For M3AE runs, the
+grounding check (`caption_grounding`, also in `summary.json`) tests whether the text head reads the
+image: masked colour and shape words of held-out captions, predicted with the right image vs another.
 """
 
 from __future__ import annotations
@@ -68,8 +70,8 @@ class PretrainConfig:
   # M3AE's text terms as a softmax over all 30522 wordpieces; False: over the ids the data holds
   # (`pretrain.m3ae_objective`'s vocabulary; same targets, ~30x cheaper text head).
   full_vocabulary_softmax: bool = False
-  # M3AE's masking (0.75 each). A 5 cm object covers ~2 of the 64 patches at 64 px, so at 0.75 the
-  # encoder sees none of it in about half the pairs: lower image_mask_ratio shows it more often.
+  # M3AE's masking (0.75 each). Lower ratios did not make the text predictions read the image
+  # (summary.json's grounding; benchmarks/RESULTS.md), so the defaults stay M3AE's.
   image_mask_ratio: float = 0.75
   text_mask_ratio: float = 0.75
 

@@ -258,6 +258,11 @@ def _random_encoder(config: PretrainConfig, rng: jax.Array) -> dict:
   return m3ae_lib.init_m3ae_encoder(rng, config.m3ae_config(), config.image_size, config.text_length)
 
 
+def whole_table_views(scene: captions_lib.CaptionScene, images: np.ndarray) -> np.ndarray:
+  """[N, cameras, H, W, 3] -> [N, H, W, 3] from the left shoulder, the camera that sees the whole table."""
+  return images[:, scene.config.cameras.index("left_shoulder")]
+
+
 def probe(config: PretrainConfig, encoder_params: dict, scene: captions_lib.CaptionScene) -> dict:
   """Held-out linear-probe accuracy per property, pretrained vs random init, on image-only features
   of single-object scenes seen from the left shoulder (the encoder never sees the caption here)."""
@@ -268,7 +273,7 @@ def probe(config: PretrainConfig, encoder_params: dict, scene: captions_lib.Capt
   else:
     encode = jax.jit(lambda p, x: m3ae_lib.encode_multiscale(p, x, None, None, config=config.m3ae_config()))
   random_params = _random_encoder(config, jax.random.PRNGKey(config.seed + 7))
-  views = images[:, 1]  # left_shoulder: sees the whole table
+  views = whole_table_views(scene, images)
   split = 2 * len(views) // 3
   results = {}
   for name, params in (("pretrained", encoder_params), ("random_init", random_params)):
@@ -333,5 +338,6 @@ def caption_grounding(config: PretrainConfig, params: dict, scene: captions_lib.
   words = {"colour": ids_of(colors.COLOR_NAMES),
            "shape": ids_of(w for names in captions_lib.SHAPE_WORDS.values() for w in names)}
   rngs = [jax.random.PRNGKey(seed + k) for k in range(4)]
-  return {kind: word_grounding(functools.partial(predict, params, ids), images[:, 1], tokens, padding, ids, rngs)
+  views = whole_table_views(scene, images)
+  return {kind: word_grounding(functools.partial(predict, params, ids), views, tokens, padding, ids, rngs)
           for kind, ids in words.items()}

@@ -167,17 +167,15 @@ def _cmd_demos(args) -> int:
 
 def _cmd_pretrain(args) -> int:
   """M3AE pretraining on rendered image-caption pairs; prints the linear-probe table at the end."""
-  import dataclasses
+  from mjx_instruct.train import config as config_lib
   from mjx_instruct.train import pretrain_encoder as pretrain_lib
-  fields = {f.name: f for f in dataclasses.fields(pretrain_lib.PretrainConfig)}
-  values = {}
+  config = pretrain_lib.PretrainConfig()
   for item in args.set:
     key, sep, raw = item.partition("=")
-    if not sep or key not in fields:
-      raise ValueError(f"bad --set {item!r}: use key=value with key one of {sorted(fields)}")
-    values[key] = None if raw.lower() == "none" else (raw if key == "model" else int(float(raw)) if "." not in raw
-                                                      and "e" not in raw else float(raw))
-  summary = pretrain_lib.pretrain_encoder(pretrain_lib.PretrainConfig(**values), args.out, stop_after=args.stop_after)
+    if not sep:
+      raise ValueError(f"bad --set {item!r}: use key=value, e.g. --set steps=2000")
+    config = config_lib.replace_path(config, key.strip(), raw)  # "none" unsets an optional field
+  summary = pretrain_lib.pretrain_encoder(config, args.out, stop_after=args.stop_after)
   if summary is None:
     return 0
   print(f"\nlinear probe on held-out single-object scenes ({args.out}/summary.json):")

@@ -10,6 +10,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 import pytest
 
+from mjx_instruct import cli
 from mjx_instruct.data import captions
 from mjx_instruct.tasks import colors
 from mjx_instruct.train import pretrain_encoder as pretrain_lib
@@ -110,17 +111,26 @@ def check_policy_encoder_starts_from(run_dir):
   with pytest.raises(ValueError, match="not components of this encoder"):
     BCModel.create(config_lib.apply_overrides(config, [f"encoder.checkpoint={raw}"]),
                    pretrain.image_size).initial_params(jax.random.key(1))
-  wider = config_lib.apply_overrides(config, [f"encoder.width={2 * pretrain.width}"])
+  wider = config_lib.apply_overrides(config, [f"encoder.width={2 * (pretrain.width or 64)}"])
   with pytest.raises(ValueError, match="does not match the configured encoder"):
     BCModel.create(wider, pretrain.image_size).initial_params(jax.random.key(1))
 
 
-def test_clip_rl_encoder_pretrains_on_the_same_pairs_and_loads_into_the_policy(tmp_path):
+def test_clip_rl_encoder_pretrains_on_the_same_pairs_and_loads_into_the_policy(tmp_path, capsys):
   out = str(tmp_path / "clip")
-  summary = pretrain_lib.pretrain_encoder(dataclasses.replace(TINY, objective="clip", steps=2), out,
-                                          log=lambda *_: None)
-  assert set(summary["probe"]) == {"pretrained", "random_init", "chance"}
+  wanted = dataclasses.replace(TINY, objective="clip", steps=2, width=None, depth=2, heads=2)
+  settings = [f"{k}={v}" for k, v in dataclasses.asdict(wanted).items()]  # strings, None and floats alike
+  assert cli.main(["pretrain", "--out", out] + [a for kv in settings for a in ("--set", kv)]) == 0
+  assert "linear probe" in capsys.readouterr().out
+  with open(os.path.join(out, pretrain_lib.CONFIG_FILE)) as f:
+    assert pretrain_lib.PretrainConfig(**json.load(f)) == wanted
+  with open(os.path.join(out, "summary.json")) as f:
+    assert set(json.load(f)["probe"]) == {"pretrained", "random_init", "chance"}
   check_policy_encoder_starts_from(out)
+  capsys.readouterr()
+  assert cli.main(["pretrain", "--out", str(tmp_path / "bad"), "--set", "steps=none"]) == 2
+  assert "steps: expected int, got 'none'" in capsys.readouterr().err
+  assert not os.path.exists(tmp_path / "bad")
   with pytest.raises(ValueError, match="unknown objective"):
     pretrain_lib.PretrainConfig(objective="mae")
 

@@ -222,6 +222,13 @@ def _parse_scalar(text: str, like: Any, key: str):
     if lowered not in ("true", "false", "1", "0", "yes", "no"):
       raise ValueError(f"{key}: expected true/false, got {text!r}")
     return lowered in ("true", "1", "yes")
+  if like is None:  # an optional field now unset: a number if it reads as one
+    for kind in (int, float):
+      try:
+        return kind(text)
+      except ValueError:
+        pass
+    return text
   try:
     if isinstance(like, int):
       return int(text)
@@ -255,7 +262,8 @@ def replace_path(config, key: str, value: Any):
       raise ValueError(f"{head!r} has no sub-settings (got {key!r})")
     return dataclasses.replace(config, **{head: replace_path(current, rest, value)})
   if isinstance(value, str):
-    value = _parse_value(value, current, key)
+    optional = "None" in str(next(f.type for f in dataclasses.fields(config) if f.name == head))
+    value = None if optional and value.strip().lower() == "none" else _parse_value(value, current, key)
   return dataclasses.replace(config, **{head: value})
 
 

@@ -98,7 +98,9 @@ class PretrainConfig:
     """TrainConfig overrides that give the policy's encoder this run's architecture and weights."""
     out = [f"encoder.features.model={self.model}", f"encoder.features.encoder={self.objective}",
            f"encoder.text_length={self.text_length}"]
-    return out + [f"encoder.{k}={v}" for k, v in self._sized().items()]
+    # 0 is EncoderConfig's "the named size's own": a base config's shrunken width must not survive.
+    return out + [f"encoder.{k}={v or 0}" for k, v in (("width", self.width), ("depth", self.depth),
+                                                       ("heads", self.heads))]
 
 
 def _check_run_dir(config: PretrainConfig, out_dir: str) -> None:

@@ -176,6 +176,33 @@ def test_loss_terms_follow_paper_weights(tiny):
   assert bool(jnp.isfinite(loss))
 
 
+def test_contrastive_term_scores_unimodal_encodings_and_leaves_the_encoder_unchanged(tiny):
+  plain_config, plain_params = tiny
+  config = m3ae.m3ae_config("tiny/16", **TINY, contrastive_loss_weight=0.5, contrastive_dim=16)
+  params = jax.jit(lambda k: m3ae.init_m3ae(k, config, IMAGE, LENGTH))(key(0))
+  # Only a head is added, and it is dropped with the decoder: the encoder loads into the policy as before.
+  assert set(params) == {"encoder", "decoder", "contrastive"}
+  assert jax.tree.structure(params["encoder"]) == jax.tree.structure(plain_params["encoder"])
+  images, tokens, padding = _inputs()
+  out = m3ae.M3AE(config).apply({"params": params}, images, tokens, padding, rngs={"masking": key(3)})
+  assert out["image_embedding"].shape == out["text_embedding"].shape == (3, 16)
+  np.testing.assert_allclose(jnp.linalg.norm(out["text_embedding"], axis=-1), 1.0, rtol=1e-5)
+  # The image embedding reads the whole image (not the masked view): other masking, same embedding.
+  again = m3ae.M3AE(config).apply({"params": params}, images, tokens, padding, rngs={"masking": key(4)})
+  np.testing.assert_allclose(again["image_embedding"], out["image_embedding"], rtol=1e-5, atol=1e-6)
+  batch = {"images": images, "tokens": tokens, "padding_mask": padding}
+  loss, metrics = jax.jit(pretrain.m3ae_objective(config).loss)(params, batch, key(3))
+  expected = metrics["image_loss"] + 0.5 * metrics["text_loss"] + 0.5 * metrics["contrastive_loss"]
+  np.testing.assert_allclose(loss, expected, rtol=1e-6)
+  assert metrics["contrastive_loss"] > 0 and bool(jnp.isfinite(loss))
+  # The caption alone drives the text embedding: pairing the images with other captions changes the loss.
+  swapped = dict(batch, tokens=tokens[::-1], padding_mask=padding[::-1])
+  _, other = jax.jit(pretrain.m3ae_objective(config).loss)(params, swapped, key(3))
+  assert abs(float(other["contrastive_loss"]) - float(metrics["contrastive_loss"])) > 1e-6
+  _, plain = jax.jit(pretrain.m3ae_objective(plain_config).loss)(plain_params, batch, key(3))
+  assert "contrastive_loss" not in plain
+
+
 def test_corpus_vocabulary_softmax_scores_the_same_targets(tiny):
   config, params = tiny
   images, tokens, padding = _inputs()

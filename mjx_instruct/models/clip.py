@@ -126,11 +126,11 @@ class CLIP(nn.Module):
 
   def embed_images(self, images: jax.Array) -> jax.Array:
     out, _ = self.image_tower(images)
-    return _unit(self.image_projection(out[:, 0].astype(jnp.float32)))
+    return tfm.unit_vectors(self.image_projection(out[:, 0].astype(jnp.float32)))
 
   def embed_text(self, tokens: jax.Array, padding_mask: jax.Array) -> jax.Array:
     out, _ = self.text_tower(tokens, padding_mask)
-    return _unit(self.text_projection(tfm.masked_mean(out, padding_mask)))
+    return tfm.unit_vectors(self.text_projection(tfm.masked_mean(out, padding_mask)))
 
   def __call__(self, images: jax.Array, tokens: jax.Array, padding_mask: jax.Array):
     scale = jnp.minimum(jnp.exp(self.log_logit_scale), 100.0)
@@ -148,10 +148,6 @@ class CLIP(nn.Module):
       _, text_hidden = self.text_tower(tokens, padding_mask)
       features.append(tfm.pooled_layers(text_hidden, padding_mask, text_layers))
     return jnp.concatenate(features, axis=-1)
-
-
-def _unit(x: jax.Array) -> jax.Array:
-  return x / jnp.maximum(jnp.linalg.norm(x, axis=-1, keepdims=True), 1e-6)
 
 
 def contrastive_loss(

@@ -17,6 +17,7 @@ Padding masks are float32 with 1.0 at padding (mjx_instruct/data/tokenizer.py).
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 
 import flax.linen as nn
@@ -57,6 +58,10 @@ class M3AEConfig:
   text_loss_weight: float = 0.5
   # InstructRL appendix: weight of the masked-token loss on unpaired (text-only) data.
   text_only_loss_weight: float = 0.1
+  # Not M3AE's (0 = off): a CLIP-style InfoNCE between the encoder's image-only and caption-only
+  # encodings of each pair. Our small runs learn no image-text alignment from masking alone.
+  contrastive_loss_weight: float = 0.0
+  contrastive_dim: int = 256
   image_mean: tuple[float, float, float] = tfm.CC12M_MEAN
   image_std: tuple[float, float, float] = tfm.CC12M_STD
   dtype: str = "float32"
@@ -270,13 +275,29 @@ class M3AEDecoder(nn.Module):
     return pixels, logits
 
 
+class ContrastiveHead(nn.Module):
+  """Pooled unimodal encodings [B, D] -> (unit image and text embeddings [B, E], temperature)."""
+
+  embed_dim: int
+
+  @nn.compact
+  def __call__(self, image: jax.Array, text: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    image = tfm.unit_vectors(nn.Dense(self.embed_dim, use_bias=False, name="image_projection")(image))
+    text = tfm.unit_vectors(nn.Dense(self.embed_dim, use_bias=False, name="text_projection")(text))
+    # CLIP's learnable temperature: 1/0.07 at init, capped at 100.
+    log_scale = self.param("log_logit_scale", nn.initializers.constant(math.log(1 / 0.07)), ())
+    return image, text, jnp.minimum(jnp.exp(log_scale), 100.0)
+
+
 class M3AE(nn.Module):
   """Encoder + decoder for masked pretraining. Needs the "masking" rng.
 
   __call__(images, tokens, padding_mask, vocabulary=None) returns a dict:
     pixels [B, P, p*p*3] / target_pixels [B, P, p*p*3] / image_masked [B, P]   (if images given)
     logits [B, L, V] / text_masked [B, L]                                      (if tokens given)
-  where *_masked is 1.0 at positions the encoder did not see.
+  where *_masked is 1.0 at positions the encoder did not see. With contrastive_loss_weight > 0 and
+  both modalities, also image_embedding / text_embedding [B, E] (unit norm) and logit_scale (): the
+  unmasked image alone (cls output) and the caption alone (mean over its tokens) through the same encoder.
   """
 
   config: M3AEConfig
@@ -284,6 +305,8 @@ class M3AE(nn.Module):
   def setup(self):
     self.encoder = M3AEEncoder(self.config)
     self.decoder = M3AEDecoder(self.config)
+    if self.config.contrastive_loss_weight > 0:
+      self.contrastive = ContrastiveHead(self.config.contrastive_dim)
 
   def __call__(self, images: jax.Array | None, tokens: jax.Array | None, padding_mask: jax.Array | None,
                vocabulary: jax.Array | None = None) -> dict:
@@ -292,19 +315,24 @@ class M3AE(nn.Module):
     image_x = text_x = image_restore = text_restore = image_grid = kept_padding = None
     if images is not None:
       image_grid = (images.shape[-3] // cfg.patch_size, images.shape[-2] // cfg.patch_size)
-      embedded = self.encoder.embed_images(images)
-      batch, num_patches = embedded.shape[:2]
+      image_embedded = self.encoder.embed_images(images)
+      batch, num_patches = image_embedded.shape[:2]
       keep_ids, image_restore, out["image_masked"] = random_keep(
           self.make_rng("masking"), batch, num_patches, kept_count(num_patches, cfg.image_mask_ratio))
-      image_x = _gather(embedded, keep_ids)
+      image_x = _gather(image_embedded, keep_ids)
       out["target_pixels"] = self.encoder.image_patches(images)
     if tokens is not None:
-      embedded = self.encoder.embed_text(tokens)
+      text_embedded = self.encoder.embed_text(tokens)
       batch, length = tokens.shape
       keep_ids, text_restore, out["text_masked"] = random_keep(
           self.make_rng("masking"), batch, length, kept_count(length, cfg.text_mask_ratio))
-      text_x = _gather(embedded, keep_ids)
+      text_x = _gather(text_embedded, keep_ids)
       kept_padding = _gather(padding_mask, keep_ids)
+    if cfg.contrastive_loss_weight > 0 and images is not None and tokens is not None:
+      image_alone, _, _ = self.encoder.encode_embeddings(image_embedded, None, None)
+      text_alone, _, text_padding = self.encoder.encode_embeddings(None, text_embedded, padding_mask)
+      out["image_embedding"], out["text_embedding"], out["logit_scale"] = self.contrastive(
+          image_alone[:, 0].astype(jnp.float32), tfm.masked_mean(text_alone, text_padding))
     encoded, _, _ = self.encoder.encode_embeddings(image_x, text_x, kept_padding)
     pixels, logits = self.decoder(encoded, image_restore, image_grid, text_restore, padding_mask, vocabulary)
     if pixels is not None:

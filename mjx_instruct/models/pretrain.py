@@ -7,6 +7,7 @@ Padding masks are 1.0 at padding. Shapes must stay fixed across batches (each ne
 
 M3AE loss = image_loss_weight * MSE(masked patches) + text_loss_weight * CE(masked tokens)
           + text_only_loss_weight * CE(masked tokens of text-only data)     (1.0 / 0.5 / 0.1)
+          [+ contrastive_loss_weight * InfoNCE(image alone, caption alone)]  (ours, off by default)
 Optimiser defaults follow M3AE: AdamW b2 0.95, weight decay 0.05 on Dense kernels only.
 """
 
@@ -135,6 +136,11 @@ def m3ae_objective(config: m3ae_lib.M3AEConfig, vocabulary: np.ndarray | None = 
           text_out["logits"], target(batch["text_tokens"]), weights)
       total = total + config.text_only_loss_weight * text_only_loss
       metrics.update(text_only_loss=text_only_loss, text_only_accuracy=text_only_accuracy)
+    if "image_embedding" in out:
+      contrastive_loss, contrastive = clip_lib.contrastive_loss(
+          out["image_embedding"], out["text_embedding"], out["logit_scale"], batch["tokens"], batch["padding_mask"])
+      total = total + config.contrastive_loss_weight * contrastive_loss
+      metrics.update(contrastive_loss=contrastive_loss, contrastive_accuracy=contrastive["accuracy"])
     metrics["loss"] = total
     return total, metrics
 

@@ -85,6 +85,11 @@ def masked_mean(x: jax.Array, padding_mask: jax.Array) -> jax.Array:
   return total / jnp.maximum(jnp.sum(weights, axis=-2), 1.0)
 
 
+def unit_vectors(x: jax.Array) -> jax.Array:
+  """x / ||x|| along the last axis (floored, so a zero vector stays finite)."""
+  return x / jnp.maximum(jnp.linalg.norm(x, axis=-1, keepdims=True), 1e-6)
+
+
 def global_norm(tree) -> jax.Array:
   """L2 norm over every leaf of a pytree (optax renamed its helper across versions)."""
   return jnp.sqrt(sum(jnp.sum(jnp.square(x.astype(jnp.float32))) for x in jax.tree.leaves(tree)))

@@ -74,10 +74,16 @@ class PretrainConfig:
   # (summary.json's grounding; benchmarks/RESULTS.md), so the defaults stay M3AE's.
   image_mask_ratio: float = 0.75
   text_mask_ratio: float = 0.75
+  # Not M3AE's: weight of an InfoNCE term between the M3AE's image-only and caption-only encodings
+  # (`M3AEConfig.contrastive_loss_weight`), which does give the features grounding at this scale.
+  contrastive_loss_weight: float = 0.0
 
   def __post_init__(self):
     if self.objective not in OBJECTIVES:
       raise ValueError(f"unknown objective {self.objective!r}; choose from {', '.join(OBJECTIVES)}")
+    if self.objective == "clip" and self.contrastive_loss_weight:
+      raise ValueError("contrastive_loss_weight adds a term to the M3AE objective; objective=clip is contrastive "
+                       "already, so leave it at 0")
 
   def _sized(self) -> dict:
     return {k: v for k, v in (("width", self.width), ("depth", self.depth), ("heads", self.heads)) if v is not None}
@@ -85,7 +91,8 @@ class PretrainConfig:
   def m3ae_config(self) -> m3ae_lib.M3AEConfig:
     return m3ae_lib.m3ae_config(self.model, decoder_width=self.decoder_width, decoder_depth=self.decoder_depth,
                                 decoder_heads=self.decoder_heads, image_mask_ratio=self.image_mask_ratio,
-                                text_mask_ratio=self.text_mask_ratio, **self._sized())
+                                text_mask_ratio=self.text_mask_ratio,
+                                contrastive_loss_weight=self.contrastive_loss_weight, **self._sized())
 
   def clip_config(self) -> clip_lib.CLIPConfig:
     return clip_lib.clip_config(self.model, **self._sized())

@@ -258,7 +258,11 @@ def demos_stage(ctx: Context, spec: Demos) -> str:
 
 def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: int) -> str:
   config = ctx.scale.pretrain_config(objective, model, text_length)
-  path = os.path.join(ctx.cache, "encoders", f"{objective}-{_digest(dataclasses.asdict(config))}")
+  # Keyed by the fields that differ from PretrainConfig's defaults, so a field added later (at a default
+  # that changes nothing) keeps finished encoders; a changed default is caught by the run's stored config.
+  defaults = dataclasses.asdict(pretrain_lib.PretrainConfig())
+  changed = {k: v for k, v in dataclasses.asdict(config).items() if v != defaults[k]}
+  path = os.path.join(ctx.cache, "encoders", f"{objective}-{_digest(changed)}")
 
   def make():  # pretraining writes summary.json last
     ctx.log(f"encoder: pretraining {objective} {config.model} for {config.steps} steps -> {path}")

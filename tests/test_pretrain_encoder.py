@@ -53,6 +53,16 @@ def test_single_object_scenes_and_probe_labels():
     scene().render_batch(jax.random.PRNGKey(4), 2, max_count=0)
 
 
+def test_max_objects_limits_the_pretraining_scenes():
+  from mjx_instruct.data.tokenizer import Tokenizer
+  tokenizer = Tokenizer(length=TINY.text_length)
+  relation_ids = np.unique(tokenizer(["left right than"])[0][0][:3])  # only captions of 2+ objects relate them
+  holds_relation = lambda config: np.isin(
+      pretrain_lib.make_caption_data(config, tokenizer, scene()).tokens, relation_ids).any(axis=1)
+  assert holds_relation(dataclasses.replace(TINY, scenes=16)).any()
+  assert not holds_relation(dataclasses.replace(TINY, scenes=16, max_objects=1)).any()
+
+
 def test_instruction_corpus_holds_task_instructions():
   corpus = captions.instruction_corpus()
   assert "push the maroon button" in corpus and len(corpus) == len(set(corpus)) > 100
@@ -133,6 +143,10 @@ def test_clip_rl_encoder_pretrains_on_the_same_pairs_and_loads_into_the_policy(t
   assert not os.path.exists(tmp_path / "bad")
   with pytest.raises(ValueError, match="unknown objective"):
     pretrain_lib.PretrainConfig(objective="mae")
+  with pytest.raises(ValueError, match="objective=clip is contrastive already"):
+    pretrain_lib.PretrainConfig(objective="clip", contrastive_loss_weight=1.0)
+  with pytest.raises(ValueError, match=r"max_objects must be in 1..3"):
+    pretrain_lib.PretrainConfig(max_objects=4)
 
 
 def test_word_grounding_counts_masked_words_with_own_and_other_images():

@@ -59,6 +59,7 @@ class PretrainConfig:
   image_size: int = 64
   text_length: int = 64
   scenes: int = 1024
+  max_objects: int = captions_lib.MAX_OBJECTS  # each caption scene holds 1..max_objects objects
   batch_size: int = 64
   text_batch_size: int = 32
   steps: int = 1000
@@ -81,6 +82,8 @@ class PretrainConfig:
   def __post_init__(self):
     if self.objective not in OBJECTIVES:
       raise ValueError(f"unknown objective {self.objective!r}; choose from {', '.join(OBJECTIVES)}")
+    if not 1 <= self.max_objects <= captions_lib.MAX_OBJECTS:
+      raise ValueError(f"max_objects must be in 1..{captions_lib.MAX_OBJECTS}, got {self.max_objects}")
     if self.objective == "clip" and self.contrastive_loss_weight:
       raise ValueError("contrastive_loss_weight adds a term to the M3AE objective; objective=clip is contrastive "
                        "already, so leave it at 0")
@@ -140,7 +143,7 @@ class CaptionData:
 
 
 def make_caption_data(config: PretrainConfig, tokenizer: Tokenizer, scene: captions_lib.CaptionScene) -> CaptionData:
-  layouts, images = scene.render_batch(jax.random.PRNGKey(config.seed), config.scenes)
+  layouts, images = scene.render_batch(jax.random.PRNGKey(config.seed), config.scenes, config.max_objects)
   text_rng = np.random.default_rng(config.seed)
   texts = [captions_lib.caption(layouts, i, text_rng) for i in range(config.scenes)]
   tokens, padding = tokenizer(texts)
@@ -326,9 +329,10 @@ def word_grounding(predict, images: np.ndarray, tokens: np.ndarray, padding: np.
 def caption_grounding(config: PretrainConfig, params: dict, scene: captions_lib.CaptionScene, tokenizer: Tokenizer,
                       vocabulary: np.ndarray) -> dict:
   """Whether pretraining learned to read the image: which colour (shape) word the M3AE picks for masked
-  colour (shape) words of held-out captions, seeing the left-shoulder view of the right scene or of another."""
+  colour (shape) words of held-out captions (scenes as in training), seeing the left-shoulder view of
+  the right scene or of another."""
   seed = config.seed + 2_000_003
-  layouts, images = scene.render_batch(jax.random.PRNGKey(seed), GROUNDING_SCENES)
+  layouts, images = scene.render_batch(jax.random.PRNGKey(seed), GROUNDING_SCENES, config.max_objects)
   text_rng = np.random.default_rng(seed)
   tokens, padding = tokenizer([captions_lib.caption(layouts, i, text_rng) for i in range(GROUNDING_SCENES)])
   columns = pretrain_lib.corpus_vocabulary(vocabulary, tokens)  # sorted ids

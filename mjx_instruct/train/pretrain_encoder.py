@@ -3,6 +3,7 @@
     run = pretrain_encoder(PretrainConfig(steps=2000), "runs/m3ae_tiny")   # resumable
     config, encoder_params = load_encoder("runs/m3ae_tiny")                  # -> FeatureEncoder {"m3ae": ...}
     PretrainConfig(objective="clip")                                         # CLIP-RL's encoder, same data
+    PretrainConfig(contrastive_loss_weight=1.0)   # M3AE + InfoNCE: what gives our small runs grounding
 
 Data: `CaptionScene` renders `scenes` random scenes from every policy camera; each image is paired
 with its scene's caption, and the text-only term reads the instruction corpus of all tasks plus the
@@ -76,7 +77,8 @@ class PretrainConfig:
   image_mask_ratio: float = 0.75
   text_mask_ratio: float = 0.75
   # Not M3AE's: weight of an InfoNCE term between the M3AE's image-only and caption-only encodings
-  # (`M3AEConfig.contrastive_loss_weight`), which does give the features grounding at this scale.
+  # (`M3AEConfig.contrastive_loss_weight`). At the defaults above, 1.0 lifts the probe's colour
+  # accuracy from 30% to 85% (random init 36%; benchmarks/RESULTS.md); masking alone learns no alignment.
   contrastive_loss_weight: float = 0.0
 
   def __post_init__(self):

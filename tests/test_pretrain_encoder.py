@@ -149,6 +149,17 @@ def test_clip_rl_encoder_pretrains_on_the_same_pairs_and_loads_into_the_policy(t
     pretrain_lib.PretrainConfig(max_objects=4)
 
 
+def test_m3ae_with_the_contrastive_term_pretrains_probes_and_loads_into_the_policy(tmp_path):
+  out = str(tmp_path / "m3ae_itc")
+  summary = pretrain_lib.pretrain_encoder(dataclasses.replace(TINY, contrastive_loss_weight=1.0, steps=2,
+                                                              checkpoint_every=1), out, log=lambda *_: None)
+  assert set(summary["probe"]) == {"pretrained", "random_init", "chance"} and "grounding" in summary
+  with open(os.path.join(out, "metrics.jsonl")) as f:
+    logged = [json.loads(line) for line in f]
+  assert all(np.isfinite(row["contrastive_loss"]) and row["contrastive_loss"] > 0 for row in logged)
+  check_policy_encoder_starts_from(out)  # the contrastive head is dropped with the decoder
+
+
 def test_word_grounding_counts_masked_words_with_own_and_other_images():
   # Image b shows "scene b"; the stub reads words correctly only from its own caption's image.
   rows, length = 6, 5

@@ -169,12 +169,7 @@ def _cmd_pretrain(args) -> int:
   """M3AE pretraining on rendered image-caption pairs; prints the linear-probe table at the end."""
   from mjx_instruct.train import config as config_lib
   from mjx_instruct.train import pretrain_encoder as pretrain_lib
-  config = pretrain_lib.PretrainConfig()
-  for item in args.set:
-    key, sep, raw = item.partition("=")
-    if not sep:
-      raise ValueError(f"bad --set {item!r}: use key=value, e.g. --set steps=2000")
-    config = config_lib.replace_path(config, key.strip(), raw)  # "none" unsets an optional field
+  config = config_lib.apply_overrides(pretrain_lib.PretrainConfig(), args.set)  # "none" unsets optional fields
   summary = pretrain_lib.pretrain_encoder(config, args.out, stop_after=args.stop_after)
   if summary is None:
     return 0

@@ -20,7 +20,6 @@ import dataclasses
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from mjx_instruct.models import m3ae as m3ae_lib
 from mjx_instruct.models import transformer as tfm
@@ -121,8 +120,7 @@ class CLIP(nn.Module):
     self.text_tower = TextTower(cfg)
     self.image_projection = nn.Dense(cfg.embed_dim, use_bias=False, dtype=jnp.float32)
     self.text_projection = nn.Dense(cfg.embed_dim, use_bias=False, dtype=jnp.float32)
-    # CLIP's learnable temperature, initialised to 1/0.07 and capped at 100 when used.
-    self.log_logit_scale = self.param("log_logit_scale", nn.initializers.constant(np.log(1 / 0.07)), ())
+    self.log_logit_scale = self.param("log_logit_scale", nn.initializers.constant(tfm.LOG_LOGIT_SCALE_INIT), ())
 
   def embed_images(self, images: jax.Array) -> jax.Array:
     out, _ = self.image_tower(images)
@@ -133,7 +131,7 @@ class CLIP(nn.Module):
     return tfm.unit_vectors(self.text_projection(tfm.masked_mean(out, padding_mask)))
 
   def __call__(self, images: jax.Array, tokens: jax.Array, padding_mask: jax.Array):
-    scale = jnp.minimum(jnp.exp(self.log_logit_scale), 100.0)
+    scale = tfm.capped_logit_scale(self.log_logit_scale)
     return self.embed_images(images), self.embed_text(tokens, padding_mask), scale
 
   def multiscale(

@@ -17,7 +17,6 @@ Padding masks are float32 with 1.0 at padding (mjx_instruct/data/tokenizer.py).
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 
 import flax.linen as nn
@@ -284,9 +283,8 @@ class ContrastiveHead(nn.Module):
   def __call__(self, image: jax.Array, text: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     image = tfm.unit_vectors(nn.Dense(self.embed_dim, use_bias=False, name="image_projection")(image))
     text = tfm.unit_vectors(nn.Dense(self.embed_dim, use_bias=False, name="text_projection")(text))
-    # CLIP's learnable temperature: 1/0.07 at init, capped at 100.
-    log_scale = self.param("log_logit_scale", nn.initializers.constant(math.log(1 / 0.07)), ())
-    return image, text, jnp.minimum(jnp.exp(log_scale), 100.0)
+    log_scale = self.param("log_logit_scale", nn.initializers.constant(tfm.LOG_LOGIT_SCALE_INIT), ())
+    return image, text, tfm.capped_logit_scale(log_scale)
 
 
 class M3AE(nn.Module):
@@ -297,7 +295,8 @@ class M3AE(nn.Module):
     logits [B, L, V] / text_masked [B, L]                                      (if tokens given)
   where *_masked is 1.0 at positions the encoder did not see. With contrastive_loss_weight > 0 and
   both modalities, also image_embedding / text_embedding [B, E] (unit norm) and logit_scale (): the
-  unmasked image alone (cls output) and the caption alone (mean over its tokens) through the same encoder.
+  unmasked image alone (cls output) and the caption alone (mean over cls and its non-pad tokens) through
+  the same encoder.
   """
 
   config: M3AEConfig

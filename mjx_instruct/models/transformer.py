@@ -90,6 +90,14 @@ def unit_vectors(x: jax.Array) -> jax.Array:
   return x / jnp.maximum(jnp.linalg.norm(x, axis=-1, keepdims=True), 1e-6)
 
 
+LOG_LOGIT_SCALE_INIT = float(np.log(1 / 0.07))  # CLIP's learnable temperature starts at 1/0.07
+
+
+def capped_logit_scale(log_scale: jax.Array) -> jax.Array:
+  """exp(log_scale), capped at 100 as CLIP does, so the logits cannot blow up."""
+  return jnp.minimum(jnp.exp(log_scale), 100.0)
+
+
 def global_norm(tree) -> jax.Array:
   """L2 norm over every leaf of a pytree (optax renamed its helper across versions)."""
   return jnp.sqrt(sum(jnp.sum(jnp.square(x.astype(jnp.float32))) for x in jax.tree.leaves(tree)))

@@ -253,26 +253,26 @@ def _parse_value(text: str, like: Any, key: str):
 def replace_path(config, key: str, value: Any):
   """config with the dotted field `key` (e.g. "policy.width") set to value (a string is parsed)."""
   head, _, rest = key.partition(".")
-  names = [f.name for f in dataclasses.fields(config)]
-  if head not in names:
-    raise ValueError(f"unknown setting {key!r}; valid here: {', '.join(names)}")
+  fields = {f.name: f for f in dataclasses.fields(config)}
+  if head not in fields:
+    raise ValueError(f"unknown setting {key!r}; valid here: {', '.join(fields)}")
   current = getattr(config, head)
   if rest:
     if not dataclasses.is_dataclass(current):
       raise ValueError(f"{head!r} has no sub-settings (got {key!r})")
     return dataclasses.replace(config, **{head: replace_path(current, rest, value)})
   if isinstance(value, str):
-    optional = "None" in str(next(f.type for f in dataclasses.fields(config) if f.name == head))
+    optional = "None" in str(fields[head].type)
     value = None if optional and value.strip().lower() == "none" else _parse_value(value, current, key)
   return dataclasses.replace(config, **{head: value})
 
 
-def apply_overrides(config: TrainConfig, overrides: Sequence[str]) -> TrainConfig:
-  """Applies "key=value" strings in order."""
+def apply_overrides(config, overrides: Sequence[str]):
+  """Applies "key=value" strings in order to a config dataclass (TrainConfig, PretrainConfig, ...)."""
   for item in overrides:
     key, sep, value = item.partition("=")
     if not sep or not key.strip():
-      raise ValueError(f"override {item!r} must look like key=value, e.g. policy.width=128")
+      raise ValueError(f"override {item!r} must look like key=value, e.g. steps=2000")
     config = replace_path(config, key.strip(), value)
   return config
 

@@ -90,8 +90,11 @@ class PretrainConfig:
       raise ValueError("contrastive_loss_weight adds a term to the M3AE objective; objective=clip is contrastive "
                        "already, so leave it at 0")
 
+  def _sizes(self) -> dict:  # None: the named size's own
+    return {"width": self.width, "depth": self.depth, "heads": self.heads}
+
   def _sized(self) -> dict:
-    return {k: v for k, v in (("width", self.width), ("depth", self.depth), ("heads", self.heads)) if v is not None}
+    return {k: v for k, v in self._sizes().items() if v is not None}
 
   def m3ae_config(self) -> m3ae_lib.M3AEConfig:
     return m3ae_lib.m3ae_config(self.model, decoder_width=self.decoder_width, decoder_depth=self.decoder_depth,
@@ -111,8 +114,7 @@ class PretrainConfig:
     out = [f"encoder.features.model={self.model}", f"encoder.features.encoder={self.objective}",
            f"encoder.text_length={self.text_length}"]
     # 0 is EncoderConfig's "the named size's own": a base config's shrunken width must not survive.
-    return out + [f"encoder.{k}={v or 0}" for k, v in (("width", self.width), ("depth", self.depth),
-                                                       ("heads", self.heads))]
+    return out + [f"encoder.{k}={v or 0}" for k, v in self._sizes().items()]
 
 
 def _check_run_dir(config: PretrainConfig, out_dir: str) -> None:

@@ -259,10 +259,11 @@ def demos_stage(ctx: Context, spec: Demos) -> str:
 def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: int) -> str:
   config = ctx.scale.pretrain_config(objective, model, text_length)
   # Keyed by the fields that differ from PretrainConfig's defaults, so a field added later (at a default
-  # that changes nothing) keeps finished encoders; a changed default is caught by the run's stored config.
+  # that changes nothing) keeps finished encoders; a changed default is caught by the stored config.
   defaults = dataclasses.asdict(pretrain_lib.PretrainConfig())
   changed = {k: v for k, v in dataclasses.asdict(config).items() if v != defaults[k]}
   path = os.path.join(ctx.cache, "encoders", f"{objective}-{_digest(changed)}")
+  pretrain_lib.check_stored_config(config, path)  # also for a finished encoder, which make_once reuses
 
   def make():  # pretraining writes summary.json last
     ctx.log(f"encoder: pretraining {objective} {config.model} for {config.steps} steps -> {path}")

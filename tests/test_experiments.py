@@ -66,6 +66,29 @@ def test_a_spent_budget_stops_cleanly_and_a_rerun_finishes(root):
   assert summary["cells"][0]["tasks"]["reach_target"]["episodes"] == SMOKE.episodes
 
 
+def test_a_cached_encoder_of_another_config_is_refused_not_reused(tmp_path, monkeypatch):
+  import dataclasses
+  import time
+  from mjx_instruct.train import pretrain_encoder as pretrain_lib
+  ctx = common.Context(out=str(tmp_path), cache=str(tmp_path / "cache"), scale=SMOKE,
+                       deadline=time.monotonic() - 1, log=lambda *_: None)  # no time left to pretrain
+  with monkeypatch.context() as patch:
+    patch.setattr(common, "make_once", lambda ctx, path, *_: path)
+    path = common.encoder_stage(ctx, "m3ae", None, SMOKE.text_length)
+  config = SMOKE.pretrain_config("m3ae", None, SMOKE.text_length)
+  os.makedirs(path)
+  with open(os.path.join(path, "summary.json"), "w") as f:
+    json.dump({}, f)  # a finished run, as make_once sees it
+  stored_config = os.path.join(path, pretrain_lib.CONFIG_FILE)
+  with open(stored_config, "w") as f:
+    json.dump(dataclasses.asdict(dataclasses.replace(config, steps=config.steps + 1)), f)
+  with pytest.raises(ValueError, match=r"different config \(fields \['steps'\]\)"):
+    common.encoder_stage(ctx, "m3ae", None, SMOKE.text_length)
+  with open(stored_config, "w") as f:
+    json.dump(dataclasses.asdict(config), f)
+  assert common.encoder_stage(ctx, "m3ae", None, SMOKE.text_length) == path
+
+
 def test_results_md_sections_are_replaced_not_duplicated():
   text = common.replace_section("# R\n", "e9", "one")
   text = common.replace_section(text, "e9", "two")

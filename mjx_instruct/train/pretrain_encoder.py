@@ -117,20 +117,28 @@ class PretrainConfig:
     return out + [f"encoder.{k}={v or 0}" for k, v in self._sizes().items()]
 
 
-def _check_run_dir(config: PretrainConfig, out_dir: str) -> None:
+def check_stored_config(config: PretrainConfig, out_dir: str) -> bool:
+  """True if out_dir holds a run (finished or not) of exactly this config, False if it holds none;
+  raises ValueError naming the fields if it holds a run of another config."""
   path = os.path.join(out_dir, CONFIG_FILE)
+  if not os.path.exists(path):
+    return False
   wanted = dataclasses.asdict(config)
-  if os.path.exists(path):
-    with open(path) as f:  # fields added since the run was made take their defaults
-      stored = {**dataclasses.asdict(PretrainConfig()), **json.load(f)}
-    if stored != wanted:
-      changed = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
-      raise ValueError(f"{out_dir} holds a pretraining run with a different config (fields {changed}); "
-                       f"use a new --out directory or the same settings to resume. Nothing was changed.")
+  with open(path) as f:  # fields added since the run was made take their defaults
+    stored = {**dataclasses.asdict(PretrainConfig()), **json.load(f)}
+  if stored != wanted:
+    changed = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
+    raise ValueError(f"{out_dir} holds a pretraining run with a different config (fields {changed}); "
+                     f"use a new --out directory or the same settings to resume. Nothing was changed.")
+  return True
+
+
+def _check_run_dir(config: PretrainConfig, out_dir: str) -> None:
+  if check_stored_config(config, out_dir):
     return
   os.makedirs(out_dir, exist_ok=True)
-  with open(path, "w") as f:
-    json.dump(wanted, f, indent=2)
+  with open(os.path.join(out_dir, CONFIG_FILE), "w") as f:
+    json.dump(dataclasses.asdict(config), f, indent=2)
 
 
 @dataclasses.dataclass

@@ -8,6 +8,7 @@ import json
 import os
 
 import jax
+import numpy as np
 import pytest
 
 from experiments import common
@@ -117,3 +118,24 @@ def test_workers_split_the_cells_and_the_parent_reports(root, monkeypatch):
   assert "[e8_sample_efficiency 1/1 of shard 0/2]" in logs[0] and "shard 1/2: no cells" in logs[1]
   with open(os.path.join(out, experiment.name, "results.json")) as f:
     assert [c["tasks"]["reach_target"]["episodes"] for c in json.load(f)["cells"]] == [SMOKE.episodes]
+
+
+def test_localisation_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
+  import time
+  from experiments import localisation_probe
+  ctx = common.Context(out=str(tmp_path), cache=os.path.join(root, "cache"), scale=SMOKE,
+                       deadline=time.monotonic() + 3600, log=lambda *_: None)
+  encoder = common.encoder_stage(ctx, "m3ae", None, SMOKE.text_length)  # the smoke runs' encoder, or a new one
+  out = str(tmp_path / "probe.json")
+  args = ["--task", "reach_target", "--encoder", encoder, "--scenes", "30", "--train-sizes", "8,20", "--batch", "10"]
+  assert localisation_probe.main(args + ["--out", out]) == 0
+  result = json.load(open(out))
+  # 16 px / patch 8 = 2 x 2 patches: the 2 x 2 grid fits, the 4 x 4 one does not.
+  assert sorted(result["error_cm"]) == ["pretrained/grid2", "pretrained/mean", "random_init/grid2", "random_init/mean"]
+  for errors in result["error_cm"].values():
+    assert sorted(errors) == ["20", "8"] and all(np.isfinite(v) and v > 0 for v in errors.values())
+  assert "| predict the mean |" in capsys.readouterr().out
+  with pytest.raises(SystemExit):  # never overwrites
+    localisation_probe.main(args + ["--out", out])
+  with pytest.raises(ValueError, match="train sizes"):
+    localisation_probe.probe_task("reach_target", encoder, scenes=30, train_sizes=(25,))

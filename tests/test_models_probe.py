@@ -40,3 +40,25 @@ def test_tuned_probe_picks_the_ridge_that_validates_best():
   assert ridge == 1.0
   assert accuracy == probe.probe_accuracy(features[:120], labels[:120], features[120:], labels[120:], 2, 1.0)
   assert accuracy > probe.probe_accuracy(features[:120], labels[:120], features[120:], labels[120:], 2, 1e-6) + 0.1
+
+
+def test_regression_probe_recovers_a_linear_target_and_not_noise():
+  rng = np.random.default_rng(2)
+  features = rng.normal(size=(300, 12))
+  targets = features[:, :2] @ np.array([[1.0, -0.5], [0.3, 2.0]]) + 0.5
+  assert probe.regression_error(features[:200], targets[:200], features[200:], targets[200:]) < 0.01
+  noise = rng.normal(size=(300, 12))
+  error, _ = probe.tuned_regression_error(noise[:200], targets[:200], noise[200:], targets[200:])
+  spread = np.mean(np.linalg.norm(targets[200:] - targets[:200].mean(0), axis=1))
+  assert error > 0.9 * spread
+
+
+def test_wide_features_solve_in_the_dual_with_the_same_answer():
+  # More features than examples takes the N x N route; it must equal the primal solution.
+  rng = np.random.default_rng(3)
+  features, targets = rng.normal(size=(40, 60)), rng.normal(size=(40, 2))
+  x, _ = probe._standardise(features)
+  dual = probe._ridge_weights(x, targets, 0.1)
+  scale = 0.1 * np.sum(x * x) / x.shape[1]
+  primal = np.linalg.solve(x.T @ x + scale * np.eye(60), x.T @ targets)
+  np.testing.assert_allclose(dual, primal, rtol=1e-6, atol=1e-9)

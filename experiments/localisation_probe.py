@@ -1,0 +1,159 @@
+"""Diagnostic: can a frozen encoder's features tell a policy where its first macro step must go?
+
+A policy's first action in most tasks is a position that depends on where the task put its objects
+(over the cube, at the drawer handle). This renders `--scenes` resets of one variation of a task (so
+the target depends on the scene alone, not on the instruction) from its cameras,
+encodes each camera image alone (image-only, the instruction left out), pools every block's output
+up to three ways and fits a ridge regression (models/probe.py) from all cameras' features to the expert's
+first target position:
+
+  mean   the paper's multi-scale representation (each block mean-pooled over the sequence)
+  grid2  each block mean-pooled over the patches of each cell of a 2 x 2 grid (keeps coarse "where")
+  grid4  the same over a 4 x 4 grid (grids that do not divide the patch rows are left out)
+
+It reports the held-out error in cm against predicting the mean position, for the pretrained encoder
+and for a random init of the same architecture, at several training-set sizes: 100 scenes is what a
+task's 100 demos give a policy for its first step.
+
+    python -m experiments.localisation_probe --task slide_block_to_target --encoder RUN_DIR
+
+RUN_DIR is a finished `mjx-instruct pretrain` run (M3AE objective), e.g. an experiment's cached encoder
+OUT/cache/encoders/m3ae-*.
+"""
+
+from __future__ import annotations
+
+import mjx_instruct  # noqa: F401  (sets the XLA CPU flags before jax loads)
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from experiments import common
+from mjx_instruct.models import m3ae as m3ae_lib
+from mjx_instruct.models import probe as probe_lib
+from mjx_instruct.tasks import env as env_lib
+from mjx_instruct.train import pretrain_encoder as pretrain_lib
+
+GRIDS = (2, 4)
+
+
+def poolings(rows: int) -> tuple[str, ...]:
+  """The poolings an image of rows x rows patches allows (a grid must divide the rows)."""
+  return ("mean",) + tuple(f"grid{cells}" for cells in GRIDS if rows % cells == 0)
+
+
+def reset_views(task: str, image_size: int, scenes: int, batch: int, seed: int, variation: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+  """-> (rgb uint8 [N, cameras, H, W, 3] at reset, the expert's first target position [N, 3])."""
+  env = env_lib.make(task, image_size=image_size)
+  env.task.check_variation(variation)
+  reset = jax.jit(env_lib.BatchedEnv(env, batch).reset)
+  images, targets = [], []
+  for start in range(0, scenes, batch):
+    state = reset(jax.random.PRNGKey(seed + start), jnp.full((batch,), variation, jnp.int32))
+    images.append(np.stack([np.asarray(state.obs["rgb"][cam]) for cam in env.config.cameras], axis=1))
+    targets.append(np.asarray(state.info["expert_actions"][:, 0, :3]))
+  return np.concatenate(images)[:scenes], np.concatenate(targets)[:scenes]
+
+
+def pooled_features(config: m3ae_lib.M3AEConfig, params: dict, images: np.ndarray, batch: int) -> dict[str, np.ndarray]:
+  """images [N, H, W, 3] -> {pooling: float32 [N, depth * cells * width]}."""
+  rows = images.shape[1] // config.patch_size
+
+  def encode(p, x):
+    _, hidden, _ = m3ae_lib.M3AEEncoder(config).apply({"params": p}, x, None, None)
+    blocks = jnp.stack(hidden, axis=1)  # [B, depth, 1 + patches, D]; token 0 is cls
+    patches = blocks[:, :, 1:].reshape(x.shape[0], config.depth, rows, rows, config.width)
+    out = {"mean": blocks.mean(axis=2).reshape(x.shape[0], -1)}
+    for cells in (c for c in GRIDS if rows % c == 0):
+      size = rows // cells
+      grid = patches.reshape(x.shape[0], config.depth, cells, size, cells, size, config.width).mean(axis=(3, 5))
+      out[f"grid{cells}"] = grid.reshape(x.shape[0], -1)
+    return out
+
+  encode = jax.jit(encode)
+  parts = [jax.device_get(encode(params, images[i:i + batch])) for i in range(0, len(images), batch)]
+  features = {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+  for name, value in features.items():
+    if not np.all(np.isfinite(value)):
+      raise FloatingPointError(f"non-finite {name} features")
+  return features
+
+
+def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tuple[int, ...] = (100, 600),
+               batch: int = 100, seed: int = 0, variation: int = 0, log=print) -> dict:
+  """Held-out localisation error (cm) per encoder, pooling and training-set size; the last third of the
+  scenes is the test set."""
+  config, encoder = pretrain_lib.load_encoder(encoder_dir)
+  if config.objective != "m3ae":
+    raise ValueError(f"{encoder_dir} was pretrained with objective={config.objective!r}; this probe reads M3AE "
+                     "block outputs, so pass an M3AE run")
+  test_start = scenes - scenes // 3
+  if max(train_sizes) > test_start or min(train_sizes) < 8:
+    raise ValueError(f"train sizes {train_sizes} must lie in 8..{test_start} (the first two thirds of "
+                     f"{scenes} scenes); pass more --scenes or smaller --train-sizes")
+  start = time.time()
+  images, targets = reset_views(task, config.image_size, scenes, batch, seed, variation)
+  log(f"{task}: {scenes} resets rendered in {time.time() - start:.0f} s")
+  model = config.m3ae_config()
+  encoders = {"pretrained": encoder["m3ae"],
+              "random_init": pretrain_lib._random_encoder(config, jax.random.PRNGKey(config.seed + 7))}
+  test = slice(test_start, scenes)
+  baseline = {n: float(np.mean(np.linalg.norm(targets[test] - targets[:n].mean(0), axis=1))) * 100
+              for n in train_sizes}
+  errors = {}
+  for name, params in encoders.items():
+    per_camera = [pooled_features(model, params, images[:, k], batch) for k in range(images.shape[1])]
+    for pooling in poolings(config.image_size // model.patch_size):
+      x = np.concatenate([f[pooling] for f in per_camera], axis=1)
+      errors[f"{name}/{pooling}"] = {
+          n: 100 * probe_lib.tuned_regression_error(x[:n], targets[:n], x[test], targets[test])[0]
+          for n in train_sizes}
+      log(f"  {name:11s} {pooling:5s} {x.shape[1]:6d} features: " +
+          ", ".join(f"{errors[f'{name}/{pooling}'][n]:.1f} cm ({n} scenes)" for n in train_sizes))
+  return {"task": task, "encoder": os.path.abspath(encoder_dir), "scenes": scenes, "test_scenes": scenes - test_start,
+          "train_sizes": list(train_sizes), "seed": seed, "variation": variation, "image_size": config.image_size,
+          "cameras": int(images.shape[1]), "baseline_cm": baseline, "error_cm": errors,
+          "commit": common._commit(), "machine": common.machine()}
+
+
+def markdown(result: dict) -> str:
+  sizes = result["train_sizes"]
+  lines = [f"| features ({result['task']} variation {result['variation']}, {result['image_size']} px, {result['cameras']} cameras) | " +
+           " | ".join(f"{n} scenes" for n in sizes) + " |", "|---|" + "---:|" * len(sizes),
+           "| predict the mean | " + " | ".join(f"{result['baseline_cm'][n]:.1f}" for n in sizes) + " |"]
+  lines += [f"| {name} | " + " | ".join(f"{row[n]:.1f}" for n in sizes) + " |" for name, row in result["error_cm"].items()]
+  return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+  parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+  parser.add_argument("--task", required=True)
+  parser.add_argument("--encoder", required=True, help="a finished M3AE pretraining run dir")
+  parser.add_argument("--scenes", type=int, default=900)
+  parser.add_argument("--train-sizes", default="100,600", help="comma-separated training-set sizes")
+  parser.add_argument("--batch", type=int, default=100)
+  parser.add_argument("--seed", type=int, default=0)
+  parser.add_argument("--variation", type=int, default=0, help="every scene is of this variation")
+  parser.add_argument("--out", help="write the result as JSON here (never overwrites)")
+  args = parser.parse_args(argv)
+  if args.out and os.path.exists(args.out):
+    parser.error(f"--out {args.out} exists; pass a new path")
+  sizes = tuple(int(s) for s in args.train_sizes.split(","))
+  result = probe_task(args.task, args.encoder, args.scenes, sizes, args.batch, args.seed, args.variation)
+  print(markdown(result))
+  if args.out:
+    with open(args.out, "w") as f:
+      json.dump(result, f, indent=1)
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

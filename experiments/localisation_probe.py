@@ -104,7 +104,7 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tupl
   log(f"{task}: {scenes} resets rendered in {time.time() - start:.0f} s")
   model = config.m3ae_config()
   encoders = {"pretrained": encoder["m3ae"],
-              "random_init": pretrain_lib._random_encoder(config, jax.random.PRNGKey(config.seed + 7))}
+              "random_init": pretrain_lib.random_encoder(config, jax.random.PRNGKey(config.seed + 7))}
   test = slice(test_start, scenes)
   baseline = {n: float(np.mean(np.linalg.norm(targets[test] - targets[:n].mean(0), axis=1))) * 100
               for n in train_sizes}

@@ -271,12 +271,13 @@ def load_encoder(run_dir: str) -> tuple[PretrainConfig, dict]:
                      f"run `mjx-instruct pretrain --out {run_dir}` first")
   with open(path) as f:
     config = PretrainConfig(**json.load(f))
-  abstract = jax.eval_shape(lambda: _random_encoder(config, jax.random.PRNGKey(0)))
+  abstract = jax.eval_shape(lambda: random_encoder(config, jax.random.PRNGKey(0)))
   name = "clip" if config.objective == "clip" else "m3ae"
   return config, {name: ocp.StandardCheckpointer().restore(encoder_dir, abstract)}
 
 
-def _random_encoder(config: PretrainConfig, rng: jax.Array) -> dict:
+def random_encoder(config: PretrainConfig, rng: jax.Array) -> dict:
+  """Random-init parameters of `config`'s encoder (the shape load_encoder restores into; the probes' baseline)."""
   if config.objective == "clip":
     return clip_lib.init_clip(rng, config.clip_config(), config.image_size, config.text_length)
   return m3ae_lib.init_m3ae_encoder(rng, config.m3ae_config(), config.image_size, config.text_length)
@@ -296,7 +297,7 @@ def probe(config: PretrainConfig, encoder_params: dict, scene: captions_lib.Capt
     encode = jax.jit(lambda p, x: clip_lib.encode_multiscale(p, x, None, None, config=config.clip_config()))
   else:
     encode = jax.jit(lambda p, x: m3ae_lib.encode_multiscale(p, x, None, None, config=config.m3ae_config()))
-  random_params = _random_encoder(config, jax.random.PRNGKey(config.seed + 7))
+  random_params = random_encoder(config, jax.random.PRNGKey(config.seed + 7))
   views = whole_table_views(scene, images)
   split = 2 * len(views) // 3
   results = {}

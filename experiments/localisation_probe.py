@@ -15,10 +15,12 @@ It reports the held-out error in cm against predicting the mean position, for th
 and for a random init of the same architecture, at several training-set sizes: 100 scenes is what a
 task's 100 demos give a policy for its first step.
 
-    python -m experiments.localisation_probe --task slide_block_to_target --encoder RUN_DIR
+    python -m experiments.localisation_probe --tasks slide_block_to_target,open_drawer --scale gpu
+    python -m experiments.localisation_probe --tasks slide_block_to_target --encoder RUN_DIR
 
-RUN_DIR is a finished `mjx-instruct pretrain` run (M3AE objective), e.g. an experiment's cached encoder
-OUT/cache/encoders/m3ae-*.
+--scale probes the encoder that the experiments of that scale use (cached under OUT/cache, pretrained
+first if absent: run this before spending hours on a scale's cells). RUN_DIR is any finished
+`mjx-instruct pretrain` run of the M3AE objective.
 """
 
 from __future__ import annotations
@@ -133,25 +135,39 @@ def markdown(result: dict) -> str:
   return "\n".join(lines)
 
 
+def scale_encoder(scale_name: str, out: str) -> str:
+  """The experiments' cached M3AE encoder of a scale under OUT/cache (pretrained now if absent)."""
+  scale = common.SCALES[scale_name]
+  ctx = common.Context(out=out, cache=os.path.join(out, "cache"), scale=scale, deadline=float("inf"))
+  return common.encoder_stage(ctx, "m3ae", None, scale.text_length)
+
+
 def main(argv=None) -> int:
   parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-  parser.add_argument("--task", required=True)
-  parser.add_argument("--encoder", required=True, help="a finished M3AE pretraining run dir")
+  parser.add_argument("--tasks", required=True, help="comma-separated tasks")
+  source = parser.add_mutually_exclusive_group(required=True)
+  source.add_argument("--encoder", help="a finished M3AE pretraining run dir")
+  source.add_argument("--scale", choices=sorted(common.SCALES),
+                      help="the experiments' encoder of this scale, from OUT/cache (pretrained first if absent)")
+  parser.add_argument("--out", default="out/experiments", help="the experiments' output root (with --scale)")
   parser.add_argument("--scenes", type=int, default=900)
   parser.add_argument("--train-sizes", default="100,600", help="comma-separated training-set sizes")
   parser.add_argument("--batch", type=int, default=100)
   parser.add_argument("--seed", type=int, default=0)
   parser.add_argument("--variation", type=int, default=0, help="every scene is of this variation")
-  parser.add_argument("--out", help="write the result as JSON here (never overwrites)")
+  parser.add_argument("--json", help="write the results (a list, one per task) here; never overwrites")
   args = parser.parse_args(argv)
-  if args.out and os.path.exists(args.out):
-    parser.error(f"--out {args.out} exists; pass a new path")
+  if args.json and os.path.exists(args.json):
+    parser.error(f"--json {args.json} exists; pass a new path")
   sizes = tuple(int(s) for s in args.train_sizes.split(","))
-  result = probe_task(args.task, args.encoder, args.scenes, sizes, args.batch, args.seed, args.variation)
-  print(markdown(result))
-  if args.out:
-    with open(args.out, "w") as f:
-      json.dump(result, f, indent=1)
+  encoder = args.encoder or scale_encoder(args.scale, args.out)
+  results = []
+  for task in args.tasks.split(","):
+    results.append(probe_task(task, encoder, args.scenes, sizes, args.batch, args.seed, args.variation))
+    print(markdown(results[-1]), flush=True)
+  if args.json:
+    with open(args.json, "w") as f:
+      json.dump(results, f, indent=1)
   return 0
 
 

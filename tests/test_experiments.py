@@ -121,21 +121,20 @@ def test_workers_split_the_cells_and_the_parent_reports(root, monkeypatch):
 
 
 def test_localisation_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
-  import time
   from experiments import localisation_probe
-  ctx = common.Context(out=str(tmp_path), cache=os.path.join(root, "cache"), scale=SMOKE,
-                       deadline=time.monotonic() + 3600, log=lambda *_: None)
-  encoder = common.encoder_stage(ctx, "m3ae", None, SMOKE.text_length)  # the smoke runs' encoder, or a new one
   out = str(tmp_path / "probe.json")
-  args = ["--task", "reach_target", "--encoder", encoder, "--scenes", "30", "--train-sizes", "8,20", "--batch", "10"]
-  assert localisation_probe.main(args + ["--out", out]) == 0
-  result = json.load(open(out))
+  # --scale finds (or makes) the smoke experiments' cached encoder under --out.
+  args = ["--tasks", "reach_target", "--scale", "smoke", "--out", root, "--scenes", "30", "--train-sizes", "8,20",
+          "--batch", "10"]
+  assert localisation_probe.main(args + ["--json", out]) == 0
+  [result] = json.load(open(out))
+  assert result["encoder"] == os.path.abspath(localisation_probe.scale_encoder("smoke", root))
   # 16 px / patch 8 = 2 x 2 patches: the 2 x 2 grid fits, the 4 x 4 one does not.
   assert sorted(result["error_cm"]) == ["pretrained/grid2", "pretrained/mean", "random_init/grid2", "random_init/mean"]
   for errors in result["error_cm"].values():
     assert sorted(errors) == ["20", "8"] and all(np.isfinite(v) and v > 0 for v in errors.values())
   assert "| predict the mean |" in capsys.readouterr().out
   with pytest.raises(SystemExit):  # never overwrites
-    localisation_probe.main(args + ["--out", out])
+    localisation_probe.main(args + ["--json", out])
   with pytest.raises(ValueError, match="train sizes"):
-    localisation_probe.probe_task("reach_target", encoder, scenes=30, train_sizes=(25,))
+    localisation_probe.probe_task("reach_target", result["encoder"], scenes=30, train_sizes=(25,))

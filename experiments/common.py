@@ -302,6 +302,12 @@ def run_cell(ctx: Context, cell: Cell) -> dict:
   run_dir = os.path.join(cell_dir, "run")
   ctx.check_time(f"training {cell.key}")
   ctx.log(f"train {cell.key}: {config.name}, {config.steps} steps on {', '.join(cell.train_tasks)}")
+  try:
+    trainer.check_run_dir(config, run_dir)
+  except ValueError as error:  # the trainer's advice (--run-dir, --override) does not apply to a cell
+    raise ValueError(f"cell {cell.key}: {error}. Its config has changed since the cell started (an encoder or "
+                     f"demos cache key, a scale or a method); move {run_dir} aside (nothing is deleted) and "
+                     "re-run to restart the cell") from None
   trained = trainer.train(config, run_dir, trainer.open_demonstrations(config.data), progress=False,
                           log=lambda m: ctx.log(f"  {m}"), deadline=ctx.deadline)
   if not trained.complete:

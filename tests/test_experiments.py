@@ -67,6 +67,24 @@ def test_a_spent_budget_stops_cleanly_and_a_rerun_finishes(root):
   assert summary["cells"][0]["tasks"]["reach_target"]["episodes"] == SMOKE.episodes
 
 
+def test_a_cell_started_under_another_config_is_kept_and_the_error_says_how_to_restart(root):
+  from mjx_instruct.train import config as config_lib
+  from mjx_instruct.train import trainer
+  experiment = importlib.import_module("experiments.e8_sample_efficiency").EXPERIMENT
+  stale_root = os.path.join(root, "stale")
+  cell = experiment.cells(SMOKE, (0,))[0]
+  run_dir = os.path.join(stale_root, experiment.name, "cells", common.slug(cell.key), "run")
+  os.makedirs(run_dir)
+  stale = config_lib.to_json(config_lib.get_config("debug"))
+  path = os.path.join(run_dir, trainer.CONFIG_FILE)
+  with open(path, "w") as f:
+    f.write(stale)
+  with pytest.raises(ValueError, match=rf"cell {cell.key}: .* move {run_dir} aside"):
+    common.run(experiment, stale_root, SMOKE, budget_minutes=60, cache=os.path.join(root, "cache"),
+               log=lambda *_: None)
+  assert open(path).read() == stale
+
+
 def test_a_cached_encoder_of_another_config_is_refused_not_reused(tmp_path, monkeypatch):
   import dataclasses
   import time

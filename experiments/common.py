@@ -424,15 +424,25 @@ def write_figure(experiment: Experiment, columns: list[str], rows: dict[str, dic
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
   fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(columns) * max(1, len(rows)) ** 0.5 + 2), 3.6))
+  paper_label = "the paper"  # labelled once; dashes (lines) or black ticks (bars) mark the paper's numbers
   if experiment.figure == "lines":
     for row, values in rows.items():
       xs = [c for c in columns if c in values]
-      ax.plot(xs, [100 * values[c][0] for c in xs], marker="o", label=row)
+      (line,) = ax.plot(xs, [100 * values[c][0] for c in xs], marker="o", label=row)
+      paper = experiment.paper.get(row, {})
+      if paper:
+        xs = [c for c in columns if c in paper]
+        ax.plot(xs, [paper[c] for c in xs], linestyle="--", color=line.get_color(), label=f"{row} ({paper_label})")
   else:
     width = 0.8 / max(1, len(rows))
     for k, (row, values) in enumerate(rows.items()):
       xs = np.arange(len(columns)) + (k - (len(rows) - 1) / 2) * width
       ax.bar(xs, [100 * values[c][0] if c in values else np.nan for c in columns], width, label=row)
+      paper = experiment.paper.get(row, {})
+      if paper:
+        ax.scatter(xs, [paper.get(c, np.nan) for c in columns], marker="_", s=max(60.0, 900 * width), color="black",
+                   linewidths=2, zorder=3, label=paper_label)
+        paper_label = None
     ax.set_xticks(np.arange(len(columns)), columns, rotation=30 if len(columns) > 4 else 0, ha="right")
   ax.set_ylabel("success %")
   ax.set_ylim(0, 100)

@@ -56,12 +56,17 @@ def probe_accuracy(
 RIDGES = (1e-3, 1e-2, 1e-1, 1.0)
 
 
-def _validation_cut(count: int, validation_fraction: float) -> int:
-  fit = int(count * (1.0 - validation_fraction))
-  if not 0 < fit < count:
-    raise ValueError(f"{count} training examples cannot hold out a validation fraction of "
+def _tuned(score, train_features, train_targets, test_features, test_targets, ridges, validation_fraction, best):
+  """(held-out score, ridge): the ridge whose score is `best` (np.argmax / np.argmin) on the last
+  `validation_fraction` of the training split (fitted on the rest), then refitted on the whole split."""
+  fit = int(len(train_features) * (1.0 - validation_fraction))
+  if not 0 < fit < len(train_features):
+    raise ValueError(f"{len(train_features)} training examples cannot hold out a validation fraction of "
                      f"{validation_fraction}; use more probe scenes")
-  return fit
+  scores = [score(train_features[:fit], train_targets[:fit], train_features[fit:], train_targets[fit:], ridge)
+            for ridge in ridges]
+  ridge = ridges[int(best(scores))]
+  return score(train_features, train_targets, test_features, test_targets, ridge), ridge
 
 
 def tuned_probe_accuracy(
@@ -70,11 +75,10 @@ def tuned_probe_accuracy(
 ) -> tuple[float, float]:
   """(held-out accuracy, ridge): the ridge that scores best on the last `validation_fraction` of the
   training split (fitted on the rest), then refitted on the whole training split."""
-  fit = _validation_cut(len(train_features), validation_fraction)
-  scores = [probe_accuracy(train_features[:fit], train_labels[:fit], train_features[fit:], train_labels[fit:],
-                           num_classes, ridge) for ridge in ridges]
-  ridge = ridges[int(np.argmax(scores))]
-  return probe_accuracy(train_features, train_labels, test_features, test_labels, num_classes, ridge), ridge
+  def accuracy(fit_x, fit_y, held_x, held_y, ridge):
+    return probe_accuracy(fit_x, fit_y, held_x, held_y, num_classes, ridge)
+  return _tuned(accuracy, train_features, train_labels, test_features, test_labels, ridges, validation_fraction,
+                np.argmax)
 
 
 def regression_error(train_features: np.ndarray, train_targets: np.ndarray, test_features: np.ndarray,
@@ -94,8 +98,5 @@ def tuned_regression_error(
 ) -> tuple[float, float]:
   """(held-out error, ridge), the ridge chosen on a validation part of the training split as in
   tuned_probe_accuracy."""
-  fit = _validation_cut(len(train_features), validation_fraction)
-  errors = [regression_error(train_features[:fit], train_targets[:fit], train_features[fit:], train_targets[fit:],
-                             ridge) for ridge in ridges]
-  ridge = ridges[int(np.argmin(errors))]
-  return regression_error(train_features, train_targets, test_features, test_targets, ridge), ridge
+  return _tuned(regression_error, train_features, train_targets, test_features, test_targets, ridges,
+                validation_fraction, np.argmin)

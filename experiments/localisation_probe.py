@@ -40,6 +40,7 @@ import numpy as np
 from experiments import common
 from mjx_instruct.models import m3ae as m3ae_lib
 from mjx_instruct.models import probe as probe_lib
+from mjx_instruct.models import transformer as tfm
 from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.train import pretrain_encoder as pretrain_lib
 
@@ -65,24 +66,26 @@ def reset_views(task: str, image_size: int, scenes: int, batch: int, seed: int, 
   return np.concatenate(images)[:scenes], np.concatenate(targets)[:scenes]
 
 
-def pooled_features(config: m3ae_lib.M3AEConfig, params: dict, images: np.ndarray, batch: int) -> dict[str, np.ndarray]:
-  """images [N, H, W, 3] -> {pooling: float32 [N, depth * cells * width]}."""
-  rows = images.shape[1] // config.patch_size
-
-  def encode(p, x):
-    _, hidden, _ = m3ae_lib.M3AEEncoder(config).apply({"params": p}, x, None, None)
-    blocks = jnp.stack(hidden, axis=1)  # [B, depth, 1 + patches, D]; token 0 is cls
-    patches = blocks[:, :, 1:].reshape(x.shape[0], config.depth, rows, rows, config.width)
-    out = {"mean": blocks.mean(axis=2).reshape(x.shape[0], -1)}
+def pooling_encoder(config: m3ae_lib.M3AEConfig, rows: int):
+  """A jitted (params, uint8 images [B, H, W, 3]) -> {pooling: float32 [B, depth * cells * width]}."""
+  def encode(params, images):
+    _, hidden, padding = m3ae_lib.M3AEEncoder(config).apply({"params": params}, images, None, None)
+    batch = images.shape[0]
+    out = {"mean": tfm.pooled_layers(hidden, padding, range(config.depth))}  # exactly the policy's features
+    patches = jnp.stack(hidden, axis=1)[:, :, 1:].reshape(batch, config.depth, rows, rows, config.width)  # no cls
     for cells in (c for c in GRIDS if rows % c == 0):
       size = rows // cells
-      grid = patches.reshape(x.shape[0], config.depth, cells, size, cells, size, config.width).mean(axis=(3, 5))
-      out[f"grid{cells}"] = grid.reshape(x.shape[0], -1)
+      grid = patches.reshape(batch, config.depth, cells, size, cells, size, config.width).mean(axis=(3, 5))
+      out[f"grid{cells}"] = grid.reshape(batch, -1)
     return out
+  return jax.jit(encode)
 
-  encode = jax.jit(encode)
-  parts = [jax.device_get(encode(params, images[i:i + batch])) for i in range(0, len(images), batch)]
-  features = {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+
+def pooled_features(encode, params: dict, images: np.ndarray, batch: int) -> dict[str, np.ndarray]:
+  """images [N, cameras, H, W, 3] -> {pooling: float32 [N, cameras * features]}, cameras side by side."""
+  flat = images.reshape(-1, *images.shape[2:])
+  parts = [jax.device_get(encode(params, flat[i:i + batch])) for i in range(0, len(flat), batch)]
+  features = {name: np.concatenate([p[name] for p in parts]).reshape(len(images), -1) for name in parts[0]}
   for name, value in features.items():
     if not np.all(np.isfinite(value)):
       raise FloatingPointError(f"non-finite {name} features")
@@ -110,11 +113,13 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tupl
   test = slice(test_start, scenes)
   baseline = {n: float(np.mean(np.linalg.norm(targets[test] - targets[:n].mean(0), axis=1))) * 100
               for n in train_sizes}
+  rows = config.image_size // model.patch_size
+  encode = pooling_encoder(model, rows)
   errors = {}
   for name, params in encoders.items():
-    per_camera = [pooled_features(model, params, images[:, k], batch) for k in range(images.shape[1])]
-    for pooling in poolings(config.image_size // model.patch_size):
-      x = np.concatenate([f[pooling] for f in per_camera], axis=1)
+    features = pooled_features(encode, params, images, batch)
+    for pooling in poolings(rows):
+      x = features[pooling]
       errors[f"{name}/{pooling}"] = {
           n: 100 * probe_lib.tuned_regression_error(x[:n], targets[:n], x[test], targets[test])[0]
           for n in train_sizes}

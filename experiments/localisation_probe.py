@@ -3,11 +3,12 @@
 A policy's first action in most tasks is a position that depends on where the task put its objects
 (over the cube, at the drawer handle). This renders `--scenes` resets of one variation of a task (so
 the target depends on the scene alone, not on the instruction) from its cameras,
-encodes each camera image alone (image-only, the instruction left out), pools every block's output
-up to three ways and fits a ridge regression (models/probe.py) from all cameras' features to the expert's
+encodes each camera image alone (image-only; with --instruction jointly with the variation's first
+instruction, as the policy's features are), pools every block's output up to three ways and fits a ridge regression (models/probe.py) from all cameras' features to the expert's
 first target position:
 
-  mean   the paper's multi-scale representation (each block mean-pooled over the sequence)
+  mean   the paper's multi-scale representation (each block mean-pooled over the sequence: cls, patches
+         and, with --instruction, the non-pad text tokens)
   grid2  each block mean-pooled over the patches of each cell of a 2 x 2 grid (keeps coarse "where")
   grid4  the same over a 4 x 4 grid (grids that do not divide the patch rows are left out)
 
@@ -38,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments import common
+from mjx_instruct.data import tokenizer as tokenizer_lib
 from mjx_instruct.models import m3ae as m3ae_lib
 from mjx_instruct.models import probe as probe_lib
 from mjx_instruct.models import transformer as tfm
@@ -53,8 +55,9 @@ def poolings(rows: int) -> tuple[str, ...]:
 
 
 def reset_views(task: str, image_size: int, scenes: int, batch: int, seed: int, variation: int
-                ) -> tuple[np.ndarray, np.ndarray]:
-  """-> (rgb uint8 [N, cameras, H, W, 3] at reset, the expert's first target position [N, 3])."""
+                ) -> tuple[np.ndarray, np.ndarray, str]:
+  """-> (rgb uint8 [N, cameras, H, W, 3] at reset, the expert's first target position [N, 3], the
+  variation's first instruction)."""
   env = env_lib.make(task, image_size=image_size)
   env.task.check_variation(variation)
   reset = jax.jit(env_lib.BatchedEnv(env, batch).reset)
@@ -63,16 +66,21 @@ def reset_views(task: str, image_size: int, scenes: int, batch: int, seed: int, 
     state = reset(jax.random.PRNGKey(seed + start), jnp.full((batch,), variation, jnp.int32))
     images.append(np.stack([np.asarray(state.obs["rgb"][cam]) for cam in env.config.cameras], axis=1))
     targets.append(np.asarray(state.info["expert_actions"][:, 0, :3]))
-  return np.concatenate(images)[:scenes], np.concatenate(targets)[:scenes]
+  return np.concatenate(images)[:scenes], np.concatenate(targets)[:scenes], env.instruction(variation, 0)
 
 
-def pooling_encoder(config: m3ae_lib.M3AEConfig, rows: int):
-  """A jitted (params, uint8 images [B, H, W, 3]) -> {pooling: float32 [B, depth * cells * width]}."""
+def pooling_encoder(config: m3ae_lib.M3AEConfig, rows: int, text: tuple[np.ndarray, np.ndarray] | None = None):
+  """A jitted (params, uint8 images [B, H, W, 3]) -> {pooling: float32 [B, depth * cells * width]}.
+
+  text: (token ids [1, L], padding mask [1, L]) encoded with every image, or None for image-only.
+  """
   def encode(params, images):
-    _, hidden, padding = m3ae_lib.M3AEEncoder(config).apply({"params": params}, images, None, None)
     batch = images.shape[0]
+    tokens, padding_mask = (None, None) if text is None else (
+        jnp.broadcast_to(t, (batch, t.shape[1])) for t in text)
+    _, hidden, padding = m3ae_lib.M3AEEncoder(config).apply({"params": params}, images, tokens, padding_mask)
     out = {"mean": tfm.pooled_layers(hidden, padding, range(config.depth))}  # exactly the policy's features
-    patches = jnp.stack(hidden, axis=1)[:, :, 1:].reshape(batch, config.depth, rows, rows, config.width)  # no cls
+    patches = jnp.stack(hidden, axis=1)[:, :, 1:1 + rows * rows].reshape(batch, config.depth, rows, rows, config.width)
     for cells in (c for c in GRIDS if rows % c == 0):
       size = rows // cells
       grid = patches.reshape(batch, config.depth, cells, size, cells, size, config.width).mean(axis=(3, 5))
@@ -93,9 +101,9 @@ def pooled_features(encode, params: dict, images: np.ndarray, batch: int) -> dic
 
 
 def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tuple[int, ...] = (100, 600),
-               batch: int = 100, seed: int = 0, variation: int = 0, log=print) -> dict:
+               batch: int = 100, seed: int = 0, variation: int = 0, instruction: bool = False, log=print) -> dict:
   """Held-out localisation error (cm) per encoder, pooling and training-set size; the last third of the
-  scenes is the test set."""
+  scenes is the test set. instruction: encode each image jointly with the variation's first instruction."""
   config, encoder = pretrain_lib.load_encoder(encoder_dir)
   if config.objective != "m3ae":
     raise ValueError(f"{encoder_dir} was pretrained with objective={config.objective!r}; this probe reads M3AE "
@@ -105,7 +113,7 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tupl
     raise ValueError(f"train sizes {train_sizes} must lie in 8..{test_start} (the first two thirds of "
                      f"{scenes} scenes); pass more --scenes or smaller --train-sizes")
   start = time.time()
-  images, targets = reset_views(task, config.image_size, scenes, batch, seed, variation)
+  images, targets, text = reset_views(task, config.image_size, scenes, batch, seed, variation)
   log(f"{task}: {scenes} resets rendered in {time.time() - start:.0f} s")
   model = config.m3ae_config()
   encoders = {"pretrained": encoder["m3ae"],
@@ -114,7 +122,8 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tupl
   baseline = {n: float(np.mean(np.linalg.norm(targets[test] - targets[:n].mean(0), axis=1))) * 100
               for n in train_sizes}
   rows = config.image_size // model.patch_size
-  encode = pooling_encoder(model, rows)
+  tokens = tokenizer_lib.Tokenizer(length=config.text_length)(text) if instruction else None
+  encode = pooling_encoder(model, rows, tokens)
   errors = {}
   for name, params in encoders.items():
     features = pooled_features(encode, params, images, batch)
@@ -127,13 +136,16 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tupl
           ", ".join(f"{errors[f'{name}/{pooling}'][n]:.1f} cm ({n} scenes)" for n in train_sizes))
   return {"task": task, "encoder": os.path.abspath(encoder_dir), "scenes": scenes, "test_scenes": scenes - test_start,
           "train_sizes": list(train_sizes), "seed": seed, "variation": variation, "image_size": config.image_size,
+          "instruction": text if instruction else None,
           "cameras": int(images.shape[1]), "baseline_cm": baseline, "error_cm": errors,
           "commit": common._commit(), "machine": common.machine()}
 
 
 def markdown(result: dict) -> str:
   sizes = result["train_sizes"]
-  lines = [f"| features ({result['task']} variation {result['variation']}, {result['image_size']} px, {result['cameras']} cameras) | " +
+  text = f", with \"{result['instruction']}\"" if result.get("instruction") else ""
+  lines = [f"| features ({result['task']} variation {result['variation']}{text}, {result['image_size']} px, "
+           f"{result['cameras']} cameras) | " +
            " | ".join(f"{n} scenes" for n in sizes) + " |", "|---|" + "---:|" * len(sizes),
            "| predict the mean | " + " | ".join(f"{result['baseline_cm'][n]:.1f}" for n in sizes) + " |"]
   lines += [f"| {name} | " + " | ".join(f"{row[n]:.1f}" for n in sizes) + " |" for name, row in result["error_cm"].items()]
@@ -160,6 +172,8 @@ def main(argv=None) -> int:
   parser.add_argument("--batch", type=int, default=100)
   parser.add_argument("--seed", type=int, default=0)
   parser.add_argument("--variation", type=int, default=0, help="every scene is of this variation")
+  parser.add_argument("--instruction", action="store_true",
+                      help="encode each image jointly with the variation's first instruction (the policy's input)")
   parser.add_argument("--json", help="write the results (a list, one per task) here; never overwrites")
   args = parser.parse_args(argv)
   if args.json and os.path.exists(args.json):
@@ -168,7 +182,8 @@ def main(argv=None) -> int:
   encoder = args.encoder or scale_encoder(args.scale, args.out)
   results = []
   for task in args.tasks.split(","):
-    results.append(probe_task(task, encoder, args.scenes, sizes, args.batch, args.seed, args.variation))
+    results.append(probe_task(task, encoder, args.scenes, sizes, args.batch, args.seed, args.variation,
+                              args.instruction))
     print(markdown(results[-1]), flush=True)
   if args.json:
     with open(args.json, "w") as f:

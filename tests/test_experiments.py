@@ -156,3 +156,9 @@ def test_localisation_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
     localisation_probe.main(args + ["--json", out])
   with pytest.raises(ValueError, match="train sizes"):
     localisation_probe.probe_task("reach_target", result["encoder"], scenes=30, train_sizes=(25,))
+  # With the instruction, the same scenes are encoded jointly with its tokens: other features.
+  joint = localisation_probe.probe_task("reach_target", result["encoder"], scenes=30, train_sizes=(8, 20), batch=10,
+                                        instruction=True, log=lambda *_: None)
+  assert result["instruction"] is None and "reach" in joint["instruction"]
+  assert list(joint["baseline_cm"].values()) == list(result["baseline_cm"].values())
+  assert list(joint["error_cm"]["pretrained/mean"].values()) != list(result["error_cm"]["pretrained/mean"].values())

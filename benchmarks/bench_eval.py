@@ -8,16 +8,22 @@ axis is sharded over --devices devices (default all). Agents:
            --tiny: the quickstart's); success is meaningless, the cost is what counts
   expert   the scripted expert without rendering (the simulator's own cost)
 Timings: median over --repeats chunks after one warm-up chunk; compile time separately.
-Issue 5's target: 500 episodes of a task in under 60 s with the B/16 encoder in the loop on one H100.
+Issue 5's target: 500 episodes of a task in under 60 s with the B/16 encoder in the loop on one H100,
+so that 74 tasks x 500 episodes take under 30 minutes. --suite times that loop itself (what
+`mjx-instruct eval` runs over many tasks), compiles included: --compile-workers tasks compile while
+earlier ones run, and --compile-cache DIR starts from a cold persistent cache (run it again with the
+same DIR to time a warm one: any later evaluation of a checkpoint of the same config).
 
   python benchmarks/bench_eval.py --json eval.json                               # GPU defaults
   python benchmarks/bench_eval.py --tiny --sizes 4,8 --repeats 1 --task reach_target   # CPU smoke run
+  python benchmarks/bench_eval.py --suite 16 --compile-workers 8 --sizes 250 --agents policy --json suite.json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import time
@@ -25,31 +31,41 @@ import time
 import mjx_instruct  # noqa: F401  (sets XLA flags before jax loads)
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from mjx_instruct.data.tokenizer import Tokenizer
 from mjx_instruct.eval import evaluator as ev
+from mjx_instruct.eval import runner
 from mjx_instruct.tasks import env as env_lib
+from mjx_instruct.tasks import registry
 from mjx_instruct.train import config as config_lib
 from mjx_instruct.train import parallel
 from mjx_instruct.train.model import BCModel
 
 
-def bench(args, agent_name: str, size: int, mesh) -> dict:
+def agent_spec(args, agent_name: str) -> tuple[runner.AgentSpec, str]:
+  """(the agent as `mjx-instruct eval` takes it, its training config's name)."""
   config = config_lib.apply_overrides(config_lib.get_config("quickstart" if args.tiny else "paper"),
                                       [f"compute_dtype={args.dtype}"] + list(args.override))
-  tokenizer = Tokenizer(length=config.encoder.text_length)
+  if agent_name != "policy":
+    return runner.reference_specs()[agent_name], config.name
+  model = BCModel.create(config, args.image_size)
+  cameras = env_lib.EnvConfig().cameras
+  return runner.AgentSpec(ev.policy_agent(model, cameras), jax.jit(model.init)(jax.random.key(0)), args.image_size,
+                          cameras, config.encoder.text_length), config.name
+
+
+def bench(args, agent_name: str, size: int, mesh) -> dict:
+  spec, config_name = agent_spec(args, agent_name)
+  tokenizer = Tokenizer(length=spec.text_length)
   eval_config = ev.EvalConfig(episodes=size * (args.repeats + 1), batch=size)
-  if agent_name == "policy":
-    model = BCModel.create(config, args.image_size)
-    env = env_lib.make(args.task, image_size=args.image_size)
-    agent = ev.policy_agent(model, env.config.cameras)
-    params = jax.jit(model.init)(jax.random.key(0))
-  else:
-    env = env_lib.make(args.task, render=False)
-    agent, params = ev.scripted_agent(), jnp.float32(ev.EXPERT_EPS)
+  env = env_lib.make(args.task, image_size=spec.image_size, cameras=spec.cameras, render=agent_name == "policy")
+  agent, params = spec.agent, spec.params
   evaluator = ev.TaskEvaluator(env, agent, params, eval_config, tokenizer, mesh)
+  warm_compile_s = None
+  if args.compile_cache and not args.suite:  # what a later process (another checkpoint of this config) pays
+    jax.clear_caches()
+    warm_compile_s = ev.TaskEvaluator(env, agent, params, eval_config, tokenizer, mesh).compile_s
   evaluator.run_chunk(params, 0)  # warm-up
   times, success = [], []
   for chunk in range(1, args.repeats + 1):
@@ -59,10 +75,36 @@ def bench(args, agent_name: str, size: int, mesh) -> dict:
     success.append(results["success"])
   median = statistics.median(times)
   return {"agent": agent_name, "task": args.task, "chunk": size, "devices": mesh.devices.size,
-          "config": config.name, "image_size": args.image_size if agent_name == "policy" else None,
+          "config": config_name, "image_size": args.image_size if agent_name == "policy" else None,
           "dtype": args.dtype, "episodes_per_s": size / median, "median_chunk_s": median, "chunk_times_s": times,
-          "compile_s": evaluator.compile_s, "max_steps": env.max_steps,
+          "compile_s": evaluator.compile_s, "compile_warm_s": warm_compile_s, "max_steps": env.max_steps,
           "seconds_for_500": 500 / (size / median), "success": float(np.concatenate(success).mean())}
+
+
+def bench_suite(args, agent_name: str, mesh) -> dict:
+  """Wall time of `mjx-instruct eval`'s loop (runner.evaluate_agents) over several tasks, compiles included."""
+  tasks = suite_tasks(args.suite)
+  spec, config_name = agent_spec(args, agent_name)
+  size = int(args.sizes.split(",")[0])
+  start = time.perf_counter()
+  report = runner.evaluate_agents({agent_name: spec}, tasks, ev.EvalConfig(episodes=args.episodes, batch=size),
+                                  mesh=mesh, compile_workers=args.compile_workers, log=lambda *_: None)
+  wall = time.perf_counter() - start
+  summaries = report[agent_name]
+  return {"agent": agent_name, "suite": tasks, "episodes": args.episodes, "chunk": size, "config": config_name,
+          "compile_workers": args.compile_workers, "compile_cache": args.compile_cache,
+          "cache_entries_before": args.cache_entries, "wall_s": wall,
+          "compile_s": {t: s["compile_s"] for t, s in summaries.items()},
+          "run_s": {t: args.episodes / s["episodes_per_s"] for t, s in summaries.items()},
+          "minutes_for_74_tasks": wall / len(tasks) * 74 / 60,
+          "success": {t: s["success"] for t, s in summaries.items()}}
+
+
+def suite_tasks(suite: str) -> list[str]:
+  """'N' -> the paper's first N tasks; otherwise a comma list of task names."""
+  if suite.isdigit():
+    return list(registry.PAPER_TASKS[:int(suite)])
+  return [t.strip() for t in suite.split(",") if t.strip()]
 
 
 def main():
@@ -76,12 +118,33 @@ def main():
   parser.add_argument("--devices", type=int, help="first N devices (default: all)")
   parser.add_argument("--repeats", type=int, default=3)
   parser.add_argument("--override", action="append", default=[], metavar="KEY=VALUE")
+  parser.add_argument("--suite", metavar="N|T1,T2",
+                      help="instead: time runner.evaluate_agents over these tasks (N: the paper's first N), "
+                           "--episodes each in chunks of the first --sizes, compiles included")
+  parser.add_argument("--episodes", type=int, default=500, help="with --suite")
+  parser.add_argument("--compile-workers", type=int, default=1, help="with --suite")
+  parser.add_argument("--compile-cache", metavar="DIR",
+                      help="a persistent compilation cache: a new folder, whose compiles are then timed again from "
+                           "it; with --suite also an earlier run's folder (a warm run)")
   parser.add_argument("--json", help="write all results here")
   args = parser.parse_args()
+  args.cache_entries = 0
+  if args.compile_cache:
+    if os.path.exists(args.compile_cache) and not args.suite:
+      parser.error(f"--compile-cache {args.compile_cache} exists; pass a new folder so the first compile is cold")
+    args.cache_entries = len(os.listdir(args.compile_cache)) if os.path.isdir(args.compile_cache) else 0
+    jax.config.update("jax_compilation_cache_dir", os.path.abspath(args.compile_cache))
   args.image_size = args.image_size or (32 if args.tiny else 128)
   mesh = parallel.make_mesh(args.devices)
   results = []
-  for agent in args.agents.split(","):
+  if args.suite:
+    for agent in args.agents.split(","):
+      row = bench_suite(args, agent, mesh)
+      results.append(row)
+      print(f"{agent:7s} {len(row['suite'])} tasks x {row['episodes']} episodes, {row['compile_workers']} compile "
+            f"worker(s): {row['wall_s']:.0f} s (compiles {sum(row['compile_s'].values()):.0f} s, runs "
+            f"{sum(row['run_s'].values()):.0f} s); 74 tasks would take {row['minutes_for_74_tasks']:.1f} min")
+  for agent in [] if args.suite else args.agents.split(","):
     for size in (int(s) for s in args.sizes.split(",")):
       try:
         row = bench(args, agent, size, mesh)
@@ -90,8 +153,9 @@ def main():
         print(f"{agent:7s} chunk {size:5d}: failed: {str(e).splitlines()[0][:200]}")
         continue
       results.append(row)
+      warm = "" if row["compile_warm_s"] is None else f" ({row['compile_warm_s']:.0f} s from the cache)"
       print(f"{agent:7s} chunk {size:5d} on {row['devices']} device(s): {row['episodes_per_s']:8.1f} episodes/s, "
-            f"500 episodes in {row['seconds_for_500']:6.1f} s, compile {row['compile_s']:.0f} s")
+            f"500 episodes in {row['seconds_for_500']:6.1f} s, compile {row['compile_s']:.0f} s{warm}")
   if args.json:
     meta = {"backend": jax.default_backend(), "devices": [str(d) for d in mesh.devices.flat],
             "python": platform.python_version(), "jax": jax.__version__}

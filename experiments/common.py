@@ -605,8 +605,7 @@ def main(experiment: Experiment, argv: Sequence[str] | None = None) -> int:
   if args.workers < 1:
     parser.error(f"--workers {args.workers}: must be at least 1")
   # Cells of one experiment compile the same rollouts and training steps (same shapes, other weights).
-  jax.config.update("jax_compilation_cache_dir", os.environ.get(
-      "JAX_COMPILATION_CACHE_DIR", os.path.abspath(os.path.join(args.out, "cache", "jax"))))
+  mjx_instruct.enable_compilation_cache(os.path.join(args.out, "cache", "jax"))
   if args.workers > 1:
     return run_workers(experiment, args)
   summary = run(experiment, args.out, SCALES[args.scale], parse_seeds(args.seeds), args.budget_minutes,

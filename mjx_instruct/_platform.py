@@ -1,4 +1,5 @@
-"""Process-wide JAX settings that must be in place before jax is imported.
+"""Process-wide JAX settings: XLA flags that must be in place before jax is imported, and the
+persistent compilation cache.
 
 XLA's CPU fusion emitters blow up exponentially with kinematic-tree depth (a 9-link
 chain took 19 s per `mjx.kinematics` call instead of ~1 ms), so MJX on CPU is unusable
@@ -92,3 +93,25 @@ def avoid_lapack_cholesky_hang() -> bool:
                   "may hang on machines with few cores", stacklevel=2)
     return False
   return True
+
+
+def enable_compilation_cache(default_dir: str) -> str:
+  """Keeps compiled XLA programs on disk so that a later process skips their compile.
+
+  An episode rollout compiles for 30-60 s and then runs for seconds, and most runs compile programs
+  an earlier run already compiled (another checkpoint of the same config, a re-run). JAX's own
+  settings win: JAX_COMPILATION_CACHE_DIR (or jax.config) names the folder, and
+  JAX_ENABLE_COMPILATION_CACHE=false turns caching off. Returns the folder in use ('' when off).
+  """
+  import jax
+  if not jax.config.jax_enable_compilation_cache:
+    return ""
+  if not jax.config.jax_compilation_cache_dir:
+    jax.config.update("jax_compilation_cache_dir", os.path.abspath(os.path.expanduser(default_dir)))
+  return jax.config.jax_compilation_cache_dir
+
+
+def user_cache_dir() -> str:
+  """$XDG_CACHE_HOME/mjx_instruct, else ~/.cache/mjx_instruct."""
+  return os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+                      "mjx_instruct")

@@ -124,11 +124,18 @@ def _cmd_eval(args) -> int:
   config = ev.EvalConfig(episodes=args.episodes, batch=args.batch, seed=args.seed, gif_episodes=args.gif)
   print(f"devices: {mesh.devices.size} x {mesh.devices.flat[0].platform}; {args.episodes} episodes per task, "
         f"chunks of {config.batch}")
-  report = runner.evaluate_agents(specs, tasks, config, manifest, out_dir=out, mesh=mesh, meta=meta)
+  workers = args.compile_workers or default_compile_workers(len(tasks))
+  report = runner.evaluate_agents(specs, tasks, config, manifest, out_dir=out, mesh=mesh, meta=meta,
+                                  compile_workers=workers)
   print("\n" + report_lib.markdown_table(report))
   if out:
     print(f"wrote {out}/results.json and results.md")
   return 0
+
+
+def default_compile_workers(tasks: int) -> int:
+  """Compiling is host CPU work: half the cores (the rest run XLA's own threads), at most 8 and one per task."""
+  return max(1, min(8, tasks, (os.cpu_count() or 2) // 2))
 
 
 def _cmd_demos(args) -> int:
@@ -228,6 +235,8 @@ def main(argv=None) -> int:
   p.add_argument("--gif", type=int, default=0, help="write GIFs of this many episodes per task and agent")
   p.add_argument("--out", help="results folder (default: RUN_DIR/eval-step<N>-seed<S>; never overwritten)")
   p.add_argument("--devices", type=int, help="use the first N devices (default: all)")
+  p.add_argument("--compile-workers", type=int,
+                 help="tasks compiling at once while earlier ones run (default: half the CPU cores, at most 8)")
   p.set_defaults(func=_cmd_eval)
   p = sub.add_parser("demos", help="generate expert demonstrations into a dataset folder (resumable)")
   p.add_argument("--tasks", required=True, help="comma-separated task names, or 'all'")
@@ -255,6 +264,8 @@ def main(argv=None) -> int:
   p.add_argument("--stop-after", type=int, help="stop after this many steps in total (run in stages)")
   p.set_defaults(func=_cmd_pretrain)
   args = parser.parse_args(argv)
+  if args.command != "tasks":
+    mjx_instruct.enable_compilation_cache(os.path.join(mjx_instruct.user_cache_dir(), "jax"))
   try:
     return args.func(args)
   except ValueError as e:  # bad input: a one-line message naming the problem

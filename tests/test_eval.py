@@ -132,3 +132,21 @@ def test_policy_evaluator_end_to_end(tmp_path):
     runner.evaluate_agents({"policy": runner.policy_spec(trained)}, [TASK], eval_config, out_dir=out_dir)
   with pytest.raises(ValueError, match="no checkpoints"):
     runner.load_trained(str(tmp_path))
+
+
+def test_tasks_compiled_ahead_in_threads_report_like_one_at_a_time():
+  """compile_workers > 1 compiles later tasks in threads while earlier ones run; the report is the same,
+  in task order. (The second pass compiles from the persistent cache that conftest turns on.)"""
+  specs = runner.reference_specs()
+  tasks = ["push_button", TASK]
+  config = ev.EvalConfig(episodes=4, batch=4, seed=5)
+  one = runner.evaluate_agents(specs, tasks, config, log=lambda *a: None)
+  threaded = runner.evaluate_agents(specs, tasks, config, compile_workers=2, log=lambda *a: None)
+  for name in specs:
+    assert list(threaded[name]) == tasks
+    for task in tasks:
+      for key in ("success", "mean_length", "per_variation"):
+        assert threaded[name][task][key] == one[name][task][key]
+  assert one["expert"][TASK]["success"] >= 0.75
+  with pytest.raises(ValueError, match="compile_workers"):
+    runner.evaluate_agents(specs, tasks, config, compile_workers=0)

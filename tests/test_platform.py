@@ -23,3 +23,23 @@ def test_batched_cholesky_on_cpu_calls_no_lapack():
   lowered = jax.jit(lambda a: jax.scipy.linalg.cho_factor(a)[0]).lower(a)
   assert "potrf" not in lowered.as_text()
   np.testing.assert_allclose(np.asarray(lowered.compile()(a)), 2.0 * np.broadcast_to(np.eye(9), (3, 9, 9)), atol=1e-6)
+
+
+@pytest.fixture
+def restore_cache_config():
+  saved = jax.config.jax_compilation_cache_dir, jax.config.jax_enable_compilation_cache
+  yield
+  jax.config.update("jax_compilation_cache_dir", saved[0])
+  jax.config.update("jax_enable_compilation_cache", saved[1])
+
+
+def test_compilation_cache_defaults_but_defers_to_jax_settings(restore_cache_config, tmp_path, monkeypatch):
+  jax.config.update("jax_compilation_cache_dir", None)
+  assert _platform.enable_compilation_cache(str(tmp_path / "a")) == str(tmp_path / "a")
+  assert jax.config.jax_compilation_cache_dir == str(tmp_path / "a")
+  # A folder already chosen (JAX_COMPILATION_CACHE_DIR, jax.config) stays.
+  assert _platform.enable_compilation_cache(str(tmp_path / "b")) == str(tmp_path / "a")
+  jax.config.update("jax_enable_compilation_cache", False)  # JAX_ENABLE_COMPILATION_CACHE=false
+  assert _platform.enable_compilation_cache(str(tmp_path / "b")) == ""
+  monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+  assert _platform.user_cache_dir() == str(tmp_path / "mjx_instruct")

@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import collections
+import concurrent.futures
 import dataclasses
 import os
 from typing import Any
@@ -90,9 +92,14 @@ def policy_and_reference_specs(trained: Trained, names: tuple[str, ...] = ("poli
 
 def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.EvalConfig, manifest: dict | None = None,
                     out_dir: str | None = None, mesh: Mesh | None = None, env_options: dict | None = None,
-                    meta: dict | None = None, log=print) -> dict[str, dict[str, dict]]:
+                    meta: dict | None = None, compile_workers: int = 1, log=print) -> dict[str, dict[str, dict]]:
   """{agent name: {task: summary}}; writes results.json/.md (and GIFs) into out_dir when given.
-  Specs that share an Agent object (reference_specs) share each task's compiled rollout."""
+
+  Specs that share an Agent object (reference_specs) share each task's compiled rollout. Compiling
+  (about a minute per task) costs far more than running, so `compile_workers` threads compile the
+  next tasks' rollouts while the current one runs; tasks still run, and report, in order."""
+  if compile_workers < 1:
+    raise ValueError(f"compile_workers must be >= 1, got {compile_workers}")
   mesh = mesh or parallel.make_mesh()
   if out_dir:
     for name in ("results.json", "results.md"):
@@ -101,32 +108,50 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
   # Policies are evaluated on the instruction templates their demonstrations used.
   style = (manifest or {}).get("dataset_config", {}).get("instructions", "default")
   env_options = {"instructions": style, **(env_options or {})}
-  report: dict[str, dict[str, dict]] = {name: {} for name in specs}
-  for task in tasks:
-    evaluators: dict[int, ev.TaskEvaluator] = {}
-    for name, spec in specs.items():
-      render = spec.agent.needs_images or config.gif_episodes > 0
+
+  def compile_task(task: str) -> dict[int, ev.TaskEvaluator]:
+    evaluators = {}
+    for spec in specs.values():
       if id(spec.agent) not in evaluators:
-        env = env_lib.make(task, image_size=spec.image_size, cameras=spec.cameras, render=render,
-                           **env_options)
+        render = spec.agent.needs_images or config.gif_episodes > 0
+        env = env_lib.make(task, image_size=spec.image_size, cameras=spec.cameras, render=render, **env_options)
         evaluators[id(spec.agent)] = ev.TaskEvaluator(env, spec.agent, spec.params, config,
                                                       Tokenizer(length=spec.text_length), mesh)
-      evaluator = evaluators[id(spec.agent)]
-      results = evaluator.run(spec.params)
-      summary = report_lib.task_summary(task, results, manifest)
-      report[name][task] = summary
-      log(f"  {task:16s} {name:8s} success {100 * summary['success']:5.1f}% "
-          f"[{100 * summary['ci_low']:.1f}, {100 * summary['ci_high']:.1f}]  {summary['episodes']} episodes, "
-          f"{summary['episodes_per_s']:.1f} episodes/s (compile {evaluator.compile_s:.0f} s)")
-      if out_dir and results["frames"] is not None:
-        env = evaluator.env
-        texts = [env.instruction(int(v), int(p)) for v, p in zip(results["variation"], results["paraphrase"])]
-        report_lib.write_gifs(os.path.join(out_dir, "gifs", name), task, results["frames"], results, texts)
+    return evaluators
+
+  report: dict[str, dict[str, dict]] = {name: {} for name in specs}
+  with concurrent.futures.ThreadPoolExecutor(compile_workers, thread_name_prefix="compile") as pool:
+    # At most compile_workers tasks compile ahead, so finished programs do not pile up in memory.
+    ahead = collections.deque(pool.submit(compile_task, task) for task in tasks[:compile_workers])
+    for i, task in enumerate(tasks):
+      evaluators = ahead.popleft().result()
+      if i + compile_workers < len(tasks):
+        ahead.append(pool.submit(compile_task, tasks[i + compile_workers]))
+      for name, summary in _run_task(task, specs, evaluators, manifest, out_dir, log).items():
+        report[name][task] = summary
   if out_dir:
     run_meta = {"episodes": config.episodes, "seed": config.seed, "batch": config.batch,
                 "devices": [str(d) for d in mesh.devices.flat], "backend": jax.default_backend(), **(meta or {})}
     report_lib.write_report(out_dir, report, run_meta)
   return report
+
+
+def _run_task(task: str, specs: dict[str, AgentSpec], evaluators: dict[int, ev.TaskEvaluator], manifest: dict | None,
+              out_dir: str | None, log) -> dict[str, dict]:
+  """{agent name: summary} of one task, GIFs written into out_dir."""
+  summaries = {}
+  for name, spec in specs.items():
+    evaluator = evaluators[id(spec.agent)]
+    results = evaluator.run(spec.params)
+    summary = summaries[name] = report_lib.task_summary(task, results, manifest)
+    log(f"  {task:16s} {name:8s} success {100 * summary['success']:5.1f}% "
+        f"[{100 * summary['ci_low']:.1f}, {100 * summary['ci_high']:.1f}]  {summary['episodes']} episodes, "
+        f"{summary['episodes_per_s']:.1f} episodes/s (compile {evaluator.compile_s:.0f} s)")
+    if out_dir and results["frames"] is not None:
+      env = evaluator.env
+      texts = [env.instruction(int(v), int(p)) for v, p in zip(results["variation"], results["paraphrase"])]
+      report_lib.write_gifs(os.path.join(out_dir, "gifs", name), task, results["frames"], results, texts)
+  return summaries
 
 
 def success_validator(tasks: list[str], episodes: int, image_size: int, cameras: tuple[str, ...], text_length: int,

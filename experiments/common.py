@@ -45,10 +45,12 @@ import jax
 from mjx_instruct.data import demos as demos_lib
 from mjx_instruct.data import splits as splits_lib
 from mjx_instruct.eval import evaluator as ev
+from mjx_instruct.eval import report as report_lib
 from mjx_instruct.eval import runner
 from mjx_instruct.eval import stats
 from mjx_instruct.tasks import registry
 from mjx_instruct.train import config as config_lib
+from mjx_instruct.train import parallel
 from mjx_instruct.train import pretrain_encoder as pretrain_lib
 from mjx_instruct.train import trainer
 
@@ -210,6 +212,7 @@ class Context:
   scale: Scale
   deadline: float
   log: Callable[[str], None] = print
+  compile_workers: int = 1      # a multi-task cell compiles this many tasks' rollouts ahead
 
   def check_time(self, what: str):
     if time.monotonic() >= self.deadline:
@@ -314,17 +317,25 @@ def run_cell(ctx: Context, cell: Cell) -> dict:
     raise OutOfTime(f"time budget spent while training {cell.key} (step {trained.step})")
 
   policy = runner.load_trained(run_dir, "latest")
+  results_path = lambda task: os.path.join(cell_dir, "eval", task, "results.json")
+  missing = [task for task in cell.eval_tasks if not os.path.exists(results_path(task))]
+  if missing:
+    ctx.check_time(f"evaluating {cell.key} on {missing[0]}")
+    config_eval = ev.EvalConfig(episodes=ctx.scale.episodes, batch=min(ctx.scale.eval_batch, ctx.scale.episodes),
+                                seed=1000 + cell.seed)
+    mesh = parallel.make_mesh()
+
+    def save(task, summaries):  # each task's results as it finishes: a cut-off cell resumes after it
+      report_lib.write_report(os.path.dirname(results_path(task)), {"policy": {task: summaries["policy"]}},
+                              runner.run_meta(config_eval, mesh))
+      if task != missing[-1]:
+        ctx.check_time(f"evaluating {cell.key} after {task}")
+
+    runner.evaluate_agents({"policy": runner.policy_spec(policy)}, missing, config_eval, policy.manifest, mesh=mesh,
+                           compile_workers=ctx.compile_workers, task_done=save, log=lambda m: ctx.log(f"  {m}"))
   per_task = {}
   for task in cell.eval_tasks:
-    task_dir = os.path.join(cell_dir, "eval", task)
-    path = os.path.join(task_dir, "results.json")
-    if not os.path.exists(path):
-      ctx.check_time(f"evaluating {cell.key} on {task}")
-      config_eval = ev.EvalConfig(episodes=ctx.scale.episodes, batch=min(ctx.scale.eval_batch, ctx.scale.episodes),
-                                  seed=1000 + cell.seed)
-      runner.evaluate_agents({"policy": runner.policy_spec(policy)}, [task], config_eval, policy.manifest,
-                             out_dir=task_dir, log=lambda m: ctx.log(f"  {m}"))
-    with open(path) as f:
+    with open(results_path(task)) as f:
       per_task[task] = json.load(f)["results"]["policy"][task]
   result = {"cell": dataclasses.asdict(cell), "train_config": config_lib.to_dict(config), "tasks": per_task,
             "success": float(np.mean([s["success"] for s in per_task.values()]))}
@@ -511,8 +522,10 @@ def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] =
   """
   out = os.path.join(out, experiment.name)
   os.makedirs(out, exist_ok=True)
+  index, count = shard
   ctx = Context(out=out, cache=cache or os.path.join(os.path.dirname(out), "cache"), scale=scale,
-                deadline=time.monotonic() + 60 * budget_minutes, log=log)
+                deadline=time.monotonic() + 60 * budget_minutes, log=log,
+                compile_workers=max(1, runner.default_compile_workers(8) // count))  # shards share the cores
   cells = experiment.cells(scale, seeds)
   keys = [slug(c.key) for c in cells]
   if len(set(keys)) != len(keys):
@@ -522,7 +535,6 @@ def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] =
     for cell in cells[scale.max_cells:]:
       check_cell(ctx, cell)
     cells = cells[:scale.max_cells]
-  index, count = shard
   mine = cells[index::count]
   if not mine:
     log(f"shard {index}/{count}: no cells ({len(cells)} cells in all)")

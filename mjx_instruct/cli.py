@@ -124,18 +124,13 @@ def _cmd_eval(args) -> int:
   config = ev.EvalConfig(episodes=args.episodes, batch=args.batch, seed=args.seed, gif_episodes=args.gif)
   print(f"devices: {mesh.devices.size} x {mesh.devices.flat[0].platform}; {args.episodes} episodes per task, "
         f"chunks of {config.batch}")
-  workers = args.compile_workers or default_compile_workers(len(tasks))
+  workers = args.compile_workers or runner.default_compile_workers(len(tasks))
   report = runner.evaluate_agents(specs, tasks, config, manifest, out_dir=out, mesh=mesh, meta=meta,
                                   compile_workers=workers)
   print("\n" + report_lib.markdown_table(report))
   if out:
     print(f"wrote {out}/results.json and results.md")
   return 0
-
-
-def default_compile_workers(tasks: int) -> int:
-  """Compiling is host CPU work: half the cores (the rest run XLA's own threads), at most 8 and one per task."""
-  return max(1, min(8, tasks, (os.cpu_count() or 2) // 2))
 
 
 def _cmd_demos(args) -> int:

@@ -148,5 +148,14 @@ def test_tasks_compiled_ahead_in_threads_report_like_one_at_a_time():
       for key in ("success", "mean_length", "per_variation"):
         assert threaded[name][task][key] == one[name][task][key]
   assert one["expert"][TASK]["success"] >= 0.75
+  done = []
+
+  def stop_after_first(task, summaries):  # what experiments do: save each task, stop when out of time
+    done.append((task, summaries["expert"]["success"]))
+    raise TimeoutError("out of time")
+
+  with pytest.raises(TimeoutError):
+    runner.evaluate_agents(specs, tasks, config, compile_workers=2, task_done=stop_after_first, log=lambda *a: None)
+  assert done == [(tasks[0], one["expert"][tasks[0]]["success"])]
   with pytest.raises(ValueError, match="compile_workers"):
     runner.evaluate_agents(specs, tasks, config, compile_workers=0)

@@ -11,6 +11,7 @@ import collections
 import concurrent.futures
 import dataclasses
 import os
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -92,12 +93,16 @@ def policy_and_reference_specs(trained: Trained, names: tuple[str, ...] = ("poli
 
 def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.EvalConfig, manifest: dict | None = None,
                     out_dir: str | None = None, mesh: Mesh | None = None, env_options: dict | None = None,
-                    meta: dict | None = None, compile_workers: int = 1, log=print) -> dict[str, dict[str, dict]]:
+                    meta: dict | None = None, compile_workers: int = 1,
+                    task_done: Callable[[str, dict[str, dict]], None] | None = None,
+                    log=print) -> dict[str, dict[str, dict]]:
   """{agent name: {task: summary}}; writes results.json/.md (and GIFs) into out_dir when given.
 
   Specs that share an Agent object (reference_specs) share each task's compiled rollout. Compiling
   (about a minute per task) costs far more than running, so `compile_workers` threads compile the
-  next tasks' rollouts while the current one runs; tasks still run, and report, in order."""
+  next tasks' rollouts while the current one runs; tasks still run, and report, in order.
+  task_done(task, {agent name: summary}) is called as each task finishes (to save progress); what it
+  raises ends the evaluation once the compiles in flight finish."""
   if compile_workers < 1:
     raise ValueError(f"compile_workers must be >= 1, got {compile_workers}")
   mesh = mesh or parallel.make_mesh()
@@ -127,13 +132,25 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
       evaluators = ahead.popleft().result()
       if i + compile_workers < len(tasks):
         ahead.append(pool.submit(compile_task, tasks[i + compile_workers]))
-      for name, summary in _run_task(task, specs, evaluators, manifest, out_dir, log).items():
+      summaries = _run_task(task, specs, evaluators, manifest, out_dir, log)
+      for name, summary in summaries.items():
         report[name][task] = summary
+      if task_done:
+        task_done(task, summaries)
   if out_dir:
-    run_meta = {"episodes": config.episodes, "seed": config.seed, "batch": config.batch,
-                "devices": [str(d) for d in mesh.devices.flat], "backend": jax.default_backend(), **(meta or {})}
-    report_lib.write_report(out_dir, report, run_meta)
+    report_lib.write_report(out_dir, report, run_meta(config, mesh, meta))
   return report
+
+
+def run_meta(config: ev.EvalConfig, mesh: Mesh, meta: dict | None = None) -> dict:
+  """What results.json records about an evaluation besides its results."""
+  return {"episodes": config.episodes, "seed": config.seed, "batch": config.batch,
+          "devices": [str(d) for d in mesh.devices.flat], "backend": jax.default_backend(), **(meta or {})}
+
+
+def default_compile_workers(tasks: int) -> int:
+  """Compiling is host CPU work: half the cores (the rest run XLA's own threads), at most 8 and one per task."""
+  return max(1, min(8, tasks, (os.cpu_count() or 2) // 2))
 
 
 def _run_task(task: str, specs: dict[str, AgentSpec], evaluators: dict[int, ev.TaskEvaluator], manifest: dict | None,

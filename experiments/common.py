@@ -535,20 +535,39 @@ def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] =
     for cell in cells[scale.max_cells:]:
       check_cell(ctx, cell)
     cells = cells[:scale.max_cells]
-  mine = cells[index::count]
+  twin_of = twins(ctx, cells)
+  distinct = [c for c in cells if c.key not in twin_of]
+  mine = distinct[index::count]
   if not mine:
-    log(f"shard {index}/{count}: no cells ({len(cells)} cells in all)")
-  results = []
+    log(f"shard {index}/{count}: no cells ({len(distinct)} cells in all)")
+  results = {}
   for k, cell in enumerate(mine):
     log(f"[{experiment.name} {k + 1}/{len(mine)}{f' of shard {index}/{count}' if count > 1 else ''}] {cell.key}")
     try:
-      results.append(run_cell(ctx, cell))
+      results[cell.key] = run_cell(ctx, cell)
     except OutOfTime as stop:
       log(f"{stop}; {k}/{len(mine)} cells done. Re-run the same command to continue.")
       return None
   if count > 1:
-    return {"shard": [index, count], "cells": results}
-  return report(experiment, ctx, results, seeds, results_md)
+    return {"shard": [index, count], "cells": list(results.values())}
+  every = [results[c.key] if c.key in results else {**results[twin_of[c.key]], "cell": dataclasses.asdict(c),
+                                                     "same_run_as": twin_of[c.key]} for c in cells]
+  return report(experiment, ctx, every, seeds, results_md)
+
+
+def twins(ctx: Context, cells: list[Cell]) -> dict[str, str]:
+  """{cell key: key of an earlier cell that trains and evaluates exactly the same} (e7's default config
+  is three of its rows: joint fusion, history 4, all layers). A twin is run once and reported in each row."""
+  first: dict[str, str] = {}
+  out = {}
+  for cell in cells:
+    same = dataclasses.asdict(dataclasses.replace(cell, key="", row="", column="", overrides=()))
+    spec = json.dumps([same, config_lib.to_dict(train_config(ctx, cell, "", ""))], sort_keys=True, default=str)
+    if spec in first:
+      out[cell.key] = first[spec]
+    else:
+      first[spec] = cell.key
+  return out
 
 
 def parse_shard(text: str) -> tuple[int, int]:

@@ -2,7 +2,8 @@
 tasks: fusion (joint vs Concat vs FiLM), history length 1/2/4/8, and which encoder layers form the feature.
 
 The paper's layer ablation uses a 24-block encoder (first/last eight = a third); with a D-block encoder we
-take the first/last D // 3 blocks.
+take the first/last D // 3 blocks. Joint fusion, history 4 and all layers are one configuration (the
+default): the runner trains it once and reports it in all three rows.
 
     python -m experiments.e7_ablations --scale gpu --budget-minutes 10   # re-run until it exits 0
 """
@@ -40,7 +41,8 @@ def cells(scale, seeds):
 EXPERIMENT = common.Experiment(
     name="e7_ablations", title="Ablations on the 14 tasks: fusion, history length, feature layers (paper Fig. 6)",
     cells=cells, paper={row: {"14-task avg": v} for row, v in PAPER.items()},
-    paper_note="The paper's fusion bars carry no numbers; its history and layer tables do.")
+    paper_note="The paper's fusion bars carry no numbers; its history and layer tables do. Rows \"fusion: joint "
+               "(default)\", \"history 4\" and \"layers: all\" are one run (the default configuration).")
 
 if __name__ == "__main__":
   sys.exit(common.main(EXPERIMENT))

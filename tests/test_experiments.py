@@ -3,6 +3,7 @@ evaluation -> results.json, table and figure), and the cells it skips at that sc
 share one output root, so demos and pretrained encoders are made once, and the persistent compilation
 cache (conftest.py) shares compiled rollouts between experiments with the same policy."""
 
+import dataclasses
 import importlib
 import json
 import os
@@ -35,6 +36,25 @@ def test_every_script_is_listed_and_cells_are_unique():
       cells = experiment.cells(common.SCALES[scale], (0, 1))
       assert cells and len({common.slug(c.key) for c in cells}) == len(cells)
       assert all(c.method in common.METHODS for c in cells)
+
+
+def test_cells_that_would_train_the_same_policy_are_found():
+  ctx = common.Context(out="unused", cache="unused", scale=common.SCALES["gpu"], deadline=0)
+  for name in NAMES:
+    cells = importlib.import_module(f"experiments.{name}").EXPERIMENT.cells(ctx.scale, (0, 1))
+    expected = {f"{row}-s{seed}": f"fusion: joint (default)-s{seed}" for row in ("history 4", "layers: all")
+                for seed in (0, 1)} if name == "e7_ablations" else {}
+    assert common.twins(ctx, cells) == expected
+
+
+def test_a_twin_cell_runs_once_and_is_reported_in_both_rows(root):
+  e8 = importlib.import_module("experiments.e8_sample_efficiency").EXPERIMENT
+  cell = e8.cells(SMOKE, (0,))[0]
+  twin = dataclasses.replace(cell, key=cell.key + "-twin", row="twin row", overrides=("policy.context=4",))
+  experiment = dataclasses.replace(e8, name="twins", cells=lambda scale, seeds: [cell, twin])
+  summary = common.run(experiment, root, dataclasses.replace(SMOKE, max_cells=2), log=lambda *_: None)
+  assert summary["rows"]["twin row"] == summary["rows"][cell.row]
+  assert os.listdir(os.path.join(root, "twins", "cells")) == [common.slug(cell.key)]
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -103,6 +103,7 @@ class Scale:
   demo_batch: int = 64
   eval_batch: int = 100
   smoke_tasks: tuple[str, ...] = ()  # replaces every experiment's tasks (CPU tests)
+  only_tasks: tuple[str, ...] = ()   # --tasks: every experiment runs on these instead of its own
   max_cells: int = 0                 # > 0: run only the first cells; the others are built and checked (CPU tests)
   encoder_sizes: tuple[str, ...] = ("B/32", "B/16", "L/16", "H/16")  # the encoder-scaling sweep
 
@@ -110,7 +111,8 @@ class Scale:
     size = self.encoder + (f" (width {self.encoder_width}, depth {self.encoder_depth})" if self.encoder_width else "")
     return (f"scale `{self.name}`: {self.image_size} px, {self.demos_per_task} demos/task, {self.train_steps} steps "
             f"x batch {self.batch}, encoder {size} pretrained {self.pretrain_steps} steps on {self.pretrain_scenes} "
-            f"scenes, {self.episodes} eval episodes/task")
+            f"scenes, {self.episodes} eval episodes/task" +
+            (f"; only tasks {', '.join(self.only_tasks)} (not the paper's list)" if self.only_tasks else ""))
 
   def pretrain_config(self, objective: str, model: str | None = None, text_length: int | None = None
                       ) -> pretrain_lib.PretrainConfig:
@@ -184,8 +186,8 @@ class Experiment:
 
 
 def tasks_or_smoke(scale: Scale, tasks: Sequence[str]) -> tuple[str, ...]:
-  """The experiment's tasks (at scale "smoke": its smoke tasks)."""
-  return scale.smoke_tasks or tuple(tasks)
+  """The experiment's tasks (at scale "smoke": its smoke tasks; with --tasks: those)."""
+  return scale.smoke_tasks or scale.only_tasks or tuple(tasks)
 
 
 def slug(text: str) -> str:
@@ -581,7 +583,7 @@ def parse_shard(text: str) -> tuple[int, int]:
   return index, count
 
 
-def run_workers(experiment: Experiment, args: argparse.Namespace) -> int:
+def run_workers(experiment: Experiment, args: argparse.Namespace, scale: Scale) -> int:
   """Runs the experiment as `args.workers` shard processes, then reports from this one."""
   out = os.path.join(args.out, experiment.name)
   os.makedirs(out, exist_ok=True)
@@ -593,7 +595,7 @@ def run_workers(experiment: Experiment, args: argparse.Namespace) -> int:
     log_path = os.path.join(out, f"worker-{k}.log")
     command = [sys.executable, "-m", f"experiments.{experiment.name}", "--out", args.out, "--scale", args.scale,
                "--seeds", args.seeds, "--budget-minutes", str(args.budget_minutes), "--no-results-md",
-               "--shard", f"{k}/{args.workers}"]
+               "--shard", f"{k}/{args.workers}"] + (["--tasks", args.tasks] if args.tasks else [])
     with open(log_path, "a") as log_file:
       workers.append((log_path, subprocess.Popen(command, stdout=log_file, stderr=subprocess.STDOUT, env=env)))
   failed = []
@@ -605,9 +607,19 @@ def run_workers(experiment: Experiment, args: argparse.Namespace) -> int:
   if failed:
     print(f"{len(failed)} worker(s) failed, see {', '.join(failed)}; what they finished is kept, re-run to continue")
     return 1
-  summary = run(experiment, args.out, SCALES[args.scale], parse_seeds(args.seeds), budget_minutes=0,
+  summary = run(experiment, args.out, scale, parse_seeds(args.seeds), budget_minutes=0,
                 results_md=None if args.no_results_md else RESULTS_MD, log=lambda _: None)
   return report_exit(summary, args, experiment)
+
+
+def scale_with_tasks(scale: Scale, tasks: str | None, parser: argparse.ArgumentParser) -> Scale:
+  if not tasks:
+    return scale
+  names = tuple(t.strip() for t in tasks.split(",") if t.strip())
+  unknown = [t for t in names if t not in registry.available_tasks()]
+  if unknown or not names:
+    parser.error(f"--tasks {tasks!r}: unknown task(s) {unknown}; `mjx-instruct tasks` lists them")
+  return dataclasses.replace(scale, only_tasks=names)
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -631,15 +643,18 @@ def main(experiment: Experiment, argv: Sequence[str] | None = None) -> int:
   parser.add_argument("--workers", type=int, default=1,
                       help="run the cells in this many processes at once (they share the machine's GPU)")
   parser.add_argument("--shard", type=parse_shard, default=(0, 1), help=argparse.SUPPRESS)  # set by --workers
+  parser.add_argument("--tasks", help="comma-separated: run on these tasks instead of the experiment's own (when "
+                                     "compute allows only a few; the table header says so)")
   parser.add_argument("--no-results-md", action="store_true", help="don't update experiments/RESULTS.md")
   args = parser.parse_args(argv)
   if args.workers < 1:
     parser.error(f"--workers {args.workers}: must be at least 1")
+  scale = scale_with_tasks(SCALES[args.scale], args.tasks, parser)
   # Cells of one experiment compile the same rollouts and training steps (same shapes, other weights).
   mjx_instruct.enable_compilation_cache(os.path.join(args.out, "cache", "jax"))
   if args.workers > 1:
-    return run_workers(experiment, args)
-  summary = run(experiment, args.out, SCALES[args.scale], parse_seeds(args.seeds), args.budget_minutes,
+    return run_workers(experiment, args, scale)
+  summary = run(experiment, args.out, scale, parse_seeds(args.seeds), args.budget_minutes,
                 results_md=None if args.no_results_md else RESULTS_MD, shard=args.shard)
   if args.shard[1] > 1:
     return OUT_OF_TIME if summary is None else 0

@@ -24,7 +24,7 @@ def cells(scale, seeds):
   # The smoke scale's task (reach_target) has tuned templates of ours that fit the scale's text
   # length, so its run shares the other experiments' compiled programs.
   smoke = bool(scale.smoke_tasks)
-  for task in scale.smoke_tasks[:1] or TASKS:
+  for task in scale.smoke_tasks[:1] or scale.only_tasks or TASKS:
     for style, label in STYLES.items():
       for m in METHODS:
         if m == "CLIP-RL" and style == "tuned_long":

@@ -47,6 +47,21 @@ def test_cells_that_would_train_the_same_policy_are_found():
     assert common.twins(ctx, cells) == expected
 
 
+def test_tasks_option_runs_any_experiment_on_other_tasks_and_says_so(capsys):
+  import argparse
+  parser = argparse.ArgumentParser()
+  scale = common.scale_with_tasks(common.SCALES["cpu"], "open_drawer,turn_tap", parser)
+  e3 = importlib.import_module("experiments.e3_instructions").EXPERIMENT
+  assert {c.column for c in e3.cells(scale, (0,))} == {"open_drawer", "turn_tap"}
+  e5 = importlib.import_module("experiments.e5_tuned_instructions").EXPERIMENT
+  assert {c.train_tasks for c in e5.cells(scale, (0,))} == {("open_drawer",), ("turn_tap",)}
+  assert "only tasks open_drawer, turn_tap (not the paper's list)" in scale.describe()
+  assert common.scale_with_tasks(scale, None, parser) is scale
+  with pytest.raises(SystemExit):
+    common.scale_with_tasks(scale, "open_drawer,no_such_task", parser)
+  assert "no_such_task" in capsys.readouterr().err
+
+
 def test_a_twin_cell_runs_once_and_is_reported_in_both_rows(root):
   e8 = importlib.import_module("experiments.e8_sample_efficiency").EXPERIMENT
   cell = e8.cells(SMOKE, (0,))[0]

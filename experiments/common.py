@@ -490,6 +490,10 @@ def machine() -> str:
 def report(experiment: Experiment, ctx: Context, results: list[dict], seeds: tuple[int, ...],
            results_md: str | None = None) -> dict:
   """results.json and the figure into the experiment's folder, its section into RESULTS.md."""
+  if ctx.scale.only_tasks:  # the paper's numbers of other tasks, and its averages over them, compare with nothing
+    experiment = dataclasses.replace(experiment, title=f"{experiment.title}, only {', '.join(ctx.scale.only_tasks)}",
+                                     paper={row: {c: v for c, v in cols.items() if c in ctx.scale.only_tasks}
+                                            for row, cols in experiment.paper.items()})
   columns, rows = (experiment.table or cell_table)(results)
   meta = {"scale": ctx.scale.describe(), "seeds": list(seeds), "commit": _commit(), "machine": machine(),
           "date": time.strftime("%Y-%m-%d")}

@@ -67,8 +67,11 @@ def test_a_twin_cell_runs_once_and_is_reported_in_both_rows(root):
   cell = e8.cells(SMOKE, (0,))[0]
   twin = dataclasses.replace(cell, key=cell.key + "-twin", row="twin row", overrides=("policy.context=4",))
   experiment = dataclasses.replace(e8, name="twins", cells=lambda scale, seeds: [cell, twin])
-  summary = common.run(experiment, root, dataclasses.replace(SMOKE, max_cells=2), log=lambda *_: None)
+  # only_tasks (--tasks) as well: the paper's numbers are of e8's tasks, so none of them is shown.
+  scale = dataclasses.replace(SMOKE, max_cells=2, only_tasks=SMOKE.smoke_tasks)
+  summary = common.run(experiment, root, scale, log=lambda *_: None)
   assert summary["rows"]["twin row"] == summary["rows"][cell.row]
+  assert e8.paper and not any(summary["paper"].values())
   assert os.listdir(os.path.join(root, "twins", "cells")) == [common.slug(cell.key)]
 
 

@@ -137,14 +137,14 @@ def main():
   args.image_size = args.image_size or (32 if args.tiny else 128)
   mesh = parallel.make_mesh(args.devices)
   results = []
-  if args.suite:
-    for agent in args.agents.split(","):
+  for agent in args.agents.split(","):
+    if args.suite:
       row = bench_suite(args, agent, mesh)
       results.append(row)
       print(f"{agent:7s} {len(row['suite'])} tasks x {row['episodes']} episodes, {row['compile_workers']} compile "
             f"worker(s): {row['wall_s']:.0f} s (compiles {sum(row['compile_s'].values()):.0f} s, runs "
             f"{sum(row['run_s'].values()):.0f} s); 74 tasks would take {row['minutes_for_74_tasks']:.1f} min")
-  for agent in [] if args.suite else args.agents.split(","):
+      continue
     for size in (int(s) for s in args.sizes.split(",")):
       try:
         row = bench(args, agent, size, mesh)

@@ -4,8 +4,8 @@ A policy's first action in most tasks is a position that depends on where the ta
 (over the cube, at the drawer handle). This renders `--scenes` resets of one variation of a task (so
 the target depends on the scene alone, not on the instruction) from its cameras,
 encodes each camera image alone (image-only; with --instruction jointly with the variation's first
-instruction, as the policy's features are), pools every block's output up to three ways and fits a ridge regression (models/probe.py) from all cameras' features to the expert's
-first target position:
+instruction, as the policy's features are), pools every block's output up to three ways and fits a
+ridge regression (models/probe.py) from all cameras' features to the expert's first target position:
 
   mean   the paper's multi-scale representation (each block mean-pooled over the sequence: cls, patches
          and, with --instruction, the non-pad text tokens)

@@ -124,7 +124,7 @@ def _cmd_eval(args) -> int:
   config = ev.EvalConfig(episodes=args.episodes, batch=args.batch, seed=args.seed, gif_episodes=args.gif)
   print(f"devices: {mesh.devices.size} x {mesh.devices.flat[0].platform}; {args.episodes} episodes per task, "
         f"chunks of {config.batch}")
-  workers = args.compile_workers or runner.default_compile_workers(len(tasks))
+  workers = runner.default_compile_workers(len(tasks)) if args.compile_workers is None else args.compile_workers
   report = runner.evaluate_agents(specs, tasks, config, manifest, out_dir=out, mesh=mesh, meta=meta,
                                   compile_workers=workers)
   print("\n" + report_lib.markdown_table(report))

@@ -104,6 +104,7 @@ class Scale:
   eval_batch: int = 100
   smoke_tasks: tuple[str, ...] = ()  # replaces every experiment's tasks (CPU tests)
   only_tasks: tuple[str, ...] = ()   # --tasks: every experiment runs on these instead of its own
+  only_methods: tuple[str, ...] = ()  # --methods: only the cells of these METHODS run (the others cost too much)
   max_cells: int = 0                 # > 0: run only the first cells; the others are built and checked (CPU tests)
   encoder_sizes: tuple[str, ...] = ("B/32", "B/16", "L/16", "H/16")  # the encoder-scaling sweep
 
@@ -112,7 +113,8 @@ class Scale:
     return (f"scale `{self.name}`: {self.image_size} px, {self.demos_per_task} demos/task, {self.train_steps} steps "
             f"x batch {self.batch}, encoder {size} pretrained {self.pretrain_steps} steps on {self.pretrain_scenes} "
             f"scenes, {self.episodes} eval episodes/task" +
-            (f"; only tasks {', '.join(self.only_tasks)} (not the paper's list)" if self.only_tasks else ""))
+            (f"; only tasks {', '.join(self.only_tasks)} (not the paper's list)" if self.only_tasks else "") +
+            (f"; only methods {', '.join(self.only_methods)}" if self.only_methods else ""))
 
   def pretrain_config(self, objective: str, model: str | None = None, text_length: int | None = None
                       ) -> pretrain_lib.PretrainConfig:
@@ -495,6 +497,9 @@ def report(experiment: Experiment, ctx: Context, results: list[dict], seeds: tup
                                      paper={row: {c: v for c, v in cols.items() if c in ctx.scale.only_tasks}
                                             for row, cols in experiment.paper.items()})
   columns, rows = (experiment.table or cell_table)(results)
+  if ctx.scale.only_methods:  # rows of the methods left out would hold the paper's numbers alone
+    experiment = dataclasses.replace(experiment, title=f"{experiment.title}, only {', '.join(ctx.scale.only_methods)}",
+                                     paper={row: cols for row, cols in experiment.paper.items() if row in rows})
   meta = {"scale": ctx.scale.describe(), "seeds": list(seeds), "commit": _commit(), "machine": machine(),
           "date": time.strftime("%Y-%m-%d")}
   summary = {"experiment": experiment.name, "meta": meta, "columns": columns,
@@ -532,7 +537,7 @@ def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] =
   ctx = Context(out=out, cache=cache or os.path.join(os.path.dirname(out), "cache"), scale=scale,
                 deadline=time.monotonic() + 60 * budget_minutes, log=log,
                 compile_workers=max(1, runner.default_compile_workers(8) // count))  # shards share the cores
-  cells = experiment.cells(scale, seeds)
+  cells = [c for c in experiment.cells(scale, seeds) if not scale.only_methods or c.method in scale.only_methods]
   keys = [slug(c.key) for c in cells]
   if len(set(keys)) != len(keys):
     raise ValueError(f"{experiment.name}: duplicate cell keys {sorted(k for k in keys if keys.count(k) > 1)}")
@@ -599,7 +604,8 @@ def run_workers(experiment: Experiment, args: argparse.Namespace, scale: Scale) 
     log_path = os.path.join(out, f"worker-{k}.log")
     command = [sys.executable, "-m", f"experiments.{experiment.name}", "--out", args.out, "--scale", args.scale,
                "--seeds", args.seeds, "--budget-minutes", str(args.budget_minutes), "--no-results-md",
-               "--shard", f"{k}/{args.workers}"] + (["--tasks", args.tasks] if args.tasks else [])
+               "--shard", f"{k}/{args.workers}"] + (["--tasks", args.tasks] if args.tasks else []) + (
+                   ["--methods", args.methods] if args.methods else [])
     with open(log_path, "a") as log_file:
       workers.append((log_path, subprocess.Popen(command, stdout=log_file, stderr=subprocess.STDOUT, env=env)))
   failed = []
@@ -626,6 +632,19 @@ def scale_with_tasks(scale: Scale, tasks: str | None, parser: argparse.ArgumentP
   return dataclasses.replace(scale, only_tasks=names)
 
 
+def scale_with_methods(experiment: Experiment, scale: Scale, methods: str | None,
+                       parser: argparse.ArgumentParser) -> Scale:
+  if not methods:
+    return scale
+  names = tuple(m.strip() for m in methods.split(",") if m.strip())
+  known = list(dict.fromkeys(c.method for c in experiment.cells(scale, (0,))))
+  unknown = [m for m in names if m not in known]
+  if unknown or not names:
+    parser.error(f"--methods {methods!r}: {experiment.name} has no method(s) {unknown}; its methods: "
+                 f"{', '.join(known)}")
+  return dataclasses.replace(scale, only_methods=names)
+
+
 def parse_seeds(text: str) -> tuple[int, ...]:
   return tuple(int(s) for s in text.split(",") if s.strip())
 
@@ -649,11 +668,14 @@ def main(experiment: Experiment, argv: Sequence[str] | None = None) -> int:
   parser.add_argument("--shard", type=parse_shard, default=(0, 1), help=argparse.SUPPRESS)  # set by --workers
   parser.add_argument("--tasks", help="comma-separated: run on these tasks instead of the experiment's own (when "
                                      "compute allows only a few; the table header says so)")
+  parser.add_argument("--methods", help="comma-separated: run only these methods' cells, e.g. leave out "
+                                       "\"From scratch\" where training the encoder costs too much (the table says so)")
   parser.add_argument("--no-results-md", action="store_true", help="don't update experiments/RESULTS.md")
   args = parser.parse_args(argv)
   if args.workers < 1:
     parser.error(f"--workers {args.workers}: must be at least 1")
   scale = scale_with_tasks(SCALES[args.scale], args.tasks, parser)
+  scale = scale_with_methods(experiment, scale, args.methods, parser)
   # Cells of one experiment compile the same rollouts and training steps (same shapes, other weights).
   mjx_instruct.enable_compilation_cache(os.path.join(args.out, "cache", "jax"))
   if args.workers > 1:

@@ -56,6 +56,18 @@ def test_tasks_option_runs_any_experiment_on_other_tasks_and_says_so(capsys):
   e5 = importlib.import_module("experiments.e5_tuned_instructions").EXPERIMENT
   assert {c.train_tasks for c in e5.cells(scale, (0,))} == {("open_drawer",), ("turn_tap",)}
   assert "only tasks open_drawer, turn_tap (not the paper's list)" in scale.describe()
+
+
+def test_methods_option_runs_only_those_methods_cells_and_says_so(capsys):
+  import argparse
+  parser = argparse.ArgumentParser()
+  e1 = importlib.import_module("experiments.e1_single_task").EXPERIMENT
+  scale = common.scale_with_methods(e1, common.SCALES["cpu"], "InstructRL, BERT-RL", parser)
+  assert scale.only_methods == ("InstructRL", "BERT-RL") and "only methods InstructRL, BERT-RL" in scale.describe()
+  with pytest.raises(SystemExit):
+    common.scale_with_methods(e1, common.SCALES["cpu"], "InstructRL,FiLM", parser)
+  err = capsys.readouterr().err
+  assert "no method(s) ['FiLM']" in err and "From scratch" in err
   assert common.scale_with_tasks(scale, None, parser) is scale
   with pytest.raises(SystemExit):
     common.scale_with_tasks(scale, "open_drawer,no_such_task", parser)
@@ -66,12 +78,15 @@ def test_a_twin_cell_runs_once_and_is_reported_in_both_rows(root):
   e8 = importlib.import_module("experiments.e8_sample_efficiency").EXPERIMENT
   cell = e8.cells(SMOKE, (0,))[0]
   twin = dataclasses.replace(cell, key=cell.key + "-twin", row="twin row", overrides=("policy.context=4",))
-  experiment = dataclasses.replace(e8, name="twins", cells=lambda scale, seeds: [cell, twin])
-  # only_tasks (--tasks) as well: the paper's numbers are of e8's tasks, so none of them is shown.
-  scale = dataclasses.replace(SMOKE, max_cells=2, only_tasks=SMOKE.smoke_tasks)
+  left_out = dataclasses.replace(cell, key=cell.key + "-bert", row="InstructRL 10 demos", method="BERT-RL")
+  experiment = dataclasses.replace(e8, name="twins", cells=lambda scale, seeds: [cell, twin, left_out])
+  # --tasks as well: the paper's numbers are of e8's tasks, so none of them is shown; --methods: the
+  # left-out method's cell neither runs nor leaves its row of paper numbers.
+  scale = dataclasses.replace(SMOKE, max_cells=3, only_tasks=SMOKE.smoke_tasks, only_methods=("InstructRL",))
   summary = common.run(experiment, root, scale, log=lambda *_: None)
   assert summary["rows"]["twin row"] == summary["rows"][cell.row]
-  assert e8.paper and not any(summary["paper"].values())
+  assert set(summary["rows"]) == {cell.row, "twin row"} and left_out.row in e8.paper
+  assert set(summary["paper"]) == {cell.row} and not any(summary["paper"].values())
   assert os.listdir(os.path.join(root, "twins", "cells")) == [common.slug(cell.key)]
 
 

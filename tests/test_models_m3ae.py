@@ -219,6 +219,11 @@ def test_corpus_vocabulary_softmax_scores_the_same_targets(tiny):
   _, corpus = jax.jit(pretrain.m3ae_objective(config, vocabulary).loss)(params, batch, key(3))
   assert 0.0 < corpus["text_loss"] < reference["text_loss"]
   np.testing.assert_allclose(corpus["image_loss"], reference["image_loss"], rtol=1e-6)
+  assert corpus["tokens_outside_vocabulary"] == 0 and np.isfinite(corpus["loss"])
+  # A corpus that misses a token of the batch: NaN (the loop stops), and the metric says why.
+  missing = vocabulary[vocabulary != tokens[0, 1]]
+  _, wrong = jax.jit(pretrain.m3ae_objective(config, missing).loss)(params, batch, key(3))
+  assert np.isnan(wrong["loss"]) and wrong["tokens_outside_vocabulary"] == np.sum(tokens == tokens[0, 1])
   x = jnp.asarray(np.random.default_rng(0).normal(size=(2, 5, config.decoder_width)), jnp.float32)
   head = m3ae.TokenHead(config.vocab_size)
   head_params = head.init(key(1), x)

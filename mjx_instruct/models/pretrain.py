@@ -98,21 +98,25 @@ def m3ae_objective(config: m3ae_lib.M3AEConfig, vocabulary: np.ndarray | None = 
 
   vocabulary: the token ids the data can hold (`corpus_vocabulary`); the text terms are then a
   softmax over those ids only (the same targets; the tokens that never occur drop out of the
-  normaliser), which makes the text head ~30x cheaper. Every token of every batch must be in it.
-  None: a softmax over the whole vocabulary, as M3AE.
+  normaliser), which makes the text head ~30x cheaper. Every token of every batch must be in it: a
+  token outside it makes the loss NaN (so the training loop stops) and metrics["tokens_outside_vocabulary"]
+  counts them. None: a softmax over the whole vocabulary, as M3AE.
   """
   model = m3ae_lib.M3AE(config)
   if vocabulary is None:
     compact = targets = None
   else:
     vocabulary = np.asarray(vocabulary, np.int32)
-    index = np.zeros(config.vocab_size, np.int32)
+    index = np.full(config.vocab_size, -1, np.int32)
     index[vocabulary] = np.arange(len(vocabulary), dtype=np.int32)
     compact = jnp.asarray(vocabulary)
     targets = jnp.asarray(index)
 
   def target(tokens):
-    return tokens if targets is None else targets[tokens]
+    return tokens if targets is None else jnp.maximum(targets[tokens], 0)
+
+  def outside_vocabulary(tokens):
+    return jnp.zeros((), jnp.int32) if targets is None else jnp.sum(targets[tokens] < 0)
 
   def init(rng, batch):
     params_rng, masking_rng = jax.random.split(rng)
@@ -128,6 +132,7 @@ def m3ae_objective(config: m3ae_lib.M3AEConfig, vocabulary: np.ndarray | None = 
     text_loss, text_accuracy = masked_token_cross_entropy(out["logits"], target(batch["tokens"]), text_weights)
     total = config.image_loss_weight * image_loss + config.text_loss_weight * text_loss
     metrics = {"image_loss": image_loss, "text_loss": text_loss, "text_accuracy": text_accuracy}
+    outside = outside_vocabulary(batch["tokens"])
     if "text_tokens" in batch:
       text_out = model.apply({"params": params}, None, batch["text_tokens"], batch["text_padding_mask"], compact,
                              rngs={"masking": text_rng})
@@ -135,13 +140,16 @@ def m3ae_objective(config: m3ae_lib.M3AEConfig, vocabulary: np.ndarray | None = 
       text_only_loss, text_only_accuracy = masked_token_cross_entropy(
           text_out["logits"], target(batch["text_tokens"]), weights)
       total = total + config.text_only_loss_weight * text_only_loss
+      outside = outside + outside_vocabulary(batch["text_tokens"])
       metrics.update(text_only_loss=text_only_loss, text_only_accuracy=text_only_accuracy)
     if "image_embedding" in out:
       contrastive_loss, contrastive = clip_lib.contrastive_loss(
           out["image_embedding"], out["text_embedding"], out["logit_scale"], batch["tokens"], batch["padding_mask"])
       total = total + config.contrastive_loss_weight * contrastive_loss
       metrics.update(contrastive_loss=contrastive_loss, contrastive_accuracy=contrastive["accuracy"])
-    metrics["loss"] = total
+    # A target outside the softmax's columns would silently train the wrong token.
+    total = jnp.where(outside > 0, jnp.nan, total)
+    metrics.update(loss=total, tokens_outside_vocabulary=outside.astype(jnp.float32))
     return total, metrics
 
   return Objective(init, loss)

@@ -96,9 +96,20 @@ def test_bc_loss_quaternion_sign_and_masking():
   assert float(metrics["gripper_sq"]) == pytest.approx(0.0, abs=1e-7)
 
 
-def test_canonicalize_quaternion():
-  q = jnp.array([[-0.5, 0.5, -0.5, 0.5], [0.6, 0.0, 0.8, 0.0]])
-  np.testing.assert_allclose(pol.canonicalize_quaternion(q), [[0.5, -0.5, 0.5, -0.5], [0.6, 0.0, 0.8, 0.0]])
+def test_previous_action_of_either_quaternion_sign_gives_the_same_actions(model):
+  # The loss accepts q or -q, so a trained policy may emit either sign, and evaluation feeds its own
+  # action back as the next step's previous action; the demos' signs must not be needed.
+  params, apply = model
+  features, proprio, prev_actions, _, step_mask = _window()
+  flipped = prev_actions.copy()
+  flipped[0, 2, 3:7] *= -1.0
+  same = apply(params, features, proprio, prev_actions, step_mask)
+  np.testing.assert_allclose(apply(params, features, proprio, flipped, step_mask), same, rtol=1e-5, atol=1e-6)
+  # ... while the rotation itself still matters, and the zero action of an episode's start stays zero.
+  turned = prev_actions.copy()
+  turned[0, 2, 3:7] = turned[0, 2, [4, 3, 6, 5]]
+  assert np.abs(np.asarray(apply(params, features, proprio, turned, step_mask) - same)).max() > 1e-4
+  assert not np.any(np.asarray(pol.action_features(jnp.zeros((2, 8)))))
 
 
 def test_tiny_policy_overfits_demo_windows():

@@ -3,9 +3,12 @@
 Per timestep t the policy sees K + 5 tokens: the K camera features h_t^k (each [F] multi-scale encoder
 features, one shared Linear to width d plus a learned camera embedding), the 4 proprio scalars o^P_t
 (gripper open, left finger, right finger, episode time), each scalar through its own Linear 1 -> d,
-and the previous action a_{t-1} (Linear 8 -> d; all zeros at an episode's first step, which no real
-action equals because its quaternion has unit norm). A learned time embedding marks each step of
-the context (4 steps by default, so 4(K+5) tokens).
+and the previous action a_{t-1} (Linear 14 -> d over `action_features`: position, the 10 distinct
+entries of q q^T for its quaternion q, gripper; all zeros at an episode's first step, which no real
+action equals because its quaternion has unit norm). q and -q are one rotation and the loss accepts
+either, so the policy's own previous action may come back with the other sign than the demos'; q q^T
+is the same for both, where q itself would hand the policy an input it never saw in training. A
+learned time embedding marks each step of the context (4 steps by default, so 4(K+5) tokens).
 
 Causality is at timestep granularity: a token of step t attends to every token of steps <= t (the
 tokens of one step see each other) and never to a later step. Steps with step_mask 0 (padding of
@@ -88,7 +91,7 @@ class InstructRLPolicy(nn.Module):
     proprio_w = self.param("proprio_kernel", nn.initializers.lecun_normal(), (cfg.proprio_dim, cfg.width))
     proprio_b = self.param("proprio_bias", nn.initializers.zeros, (cfg.proprio_dim, cfg.width))
     proprio_tokens = (proprio[..., None] * proprio_w + proprio_b).astype(dtype)
-    action_tokens = nn.Dense(cfg.width, dtype=dtype, name="action_proj")(prev_actions)[:, :, None]
+    action_tokens = nn.Dense(cfg.width, dtype=dtype, name="action_proj")(action_features(prev_actions))[:, :, None]
     tokens = jnp.concatenate([camera_tokens, proprio_tokens, action_tokens], axis=2)  # [B, T, S, d]
     tokens = tokens + self.param("token_type_embed", init, (cfg.tokens_per_step, cfg.width)).astype(dtype)
     tokens = tokens + self.param("time_embed", init, (cfg.context, cfg.width))[:steps, None].astype(dtype)
@@ -102,9 +105,15 @@ class InstructRLPolicy(nn.Module):
     return jnp.concatenate([raw[..., POSITION], quaternion, jax.nn.sigmoid(raw[..., GRIPPER])], axis=-1)
 
 
-def canonicalize_quaternion(q: jax.Array) -> jax.Array:
-  """q and -q are the same rotation; pick the one with w >= 0 ([..., 4], scalar first)."""
-  return jnp.where(q[..., :1] < 0, -q, q)
+_UPPER_TRIANGLE = tuple(zip(*[(i, j) for i in range(4) for j in range(i, 4)]))
+
+
+def action_features(actions: jax.Array) -> jax.Array:
+  """[..., 8] actions -> [..., 14]: position, the upper triangle of q q^T (the same for q and -q, zero
+  for q = 0, continuous, and it determines the rotation), gripper."""
+  q = actions[..., QUATERNION]
+  outer = (q[..., :, None] * q[..., None, :])[..., _UPPER_TRIANGLE[0], _UPPER_TRIANGLE[1]]
+  return jnp.concatenate([actions[..., POSITION], outer, actions[..., GRIPPER]], axis=-1)
 
 
 def bc_loss(predicted: jax.Array, target: jax.Array, step_mask: jax.Array) -> tuple[jax.Array, dict[str, jax.Array]]:

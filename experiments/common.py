@@ -34,6 +34,7 @@ import re
 import shutil
 import subprocess
 import sys
+import textwrap
 import time
 from collections.abc import Callable, Sequence
 
@@ -438,6 +439,11 @@ def write_figure(experiment: Experiment, columns: list[str], rows: dict[str, dic
   import matplotlib
   matplotlib.use("Agg")
   import matplotlib.pyplot as plt
+  paper_rows = experiment.paper
+  if experiment.figure != "lines" and len(columns) == 1 < len(rows):  # one group of bars: the rows along x
+    (column,) = columns
+    columns, rows = list(rows), {column: {row: values[column] for row, values in rows.items() if column in values}}
+    paper_rows = {column: {row: v[column] for row, v in experiment.paper.items() if column in v}}
   fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(columns) * max(1, len(rows)) ** 0.5 + 2), 3.6))
   paper_label = "the paper"  # labelled once; dashes (lines) or black ticks (bars) mark the paper's numbers
   if experiment.figure == "lines":
@@ -453,7 +459,7 @@ def write_figure(experiment: Experiment, columns: list[str], rows: dict[str, dic
     for k, (row, values) in enumerate(rows.items()):
       xs = np.arange(len(columns)) + (k - (len(rows) - 1) / 2) * width
       ax.bar(xs, [100 * values[c][0] if c in values else np.nan for c in columns], width, label=row)
-      paper = experiment.paper.get(row, {})
+      paper = paper_rows.get(row, {})
       if paper:
         ax.scatter(xs, [paper.get(c, np.nan) for c in columns], marker="_", s=max(60.0, 900 * width), color="black",
                    linewidths=2, zorder=3, label=paper_label)
@@ -461,7 +467,7 @@ def write_figure(experiment: Experiment, columns: list[str], rows: dict[str, dic
     ax.set_xticks(np.arange(len(columns)), columns, rotation=30 if len(columns) > 4 else 0, ha="right")
   ax.set_ylabel("success %")
   ax.set_ylim(0, 100)
-  ax.set_title(experiment.title, fontsize=9)
+  ax.set_title(textwrap.fill(experiment.title, 90), fontsize=9)
   ax.legend(fontsize=7)
   fig.tight_layout()
   fig.savefig(path, dpi=110)
@@ -561,8 +567,9 @@ def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] =
       return None
   if count > 1:
     return {"shard": [index, count], "cells": list(results.values())}
-  every = [results[c.key] if c.key in results else {**results[twin_of[c.key]], "cell": dataclasses.asdict(c),
-                                                     "same_run_as": twin_of[c.key]} for c in cells]
+  # Rows and columns come from the current cells, so relabelling a table never needs a re-run.
+  every = [{**(results[c.key] if c.key in results else {**results[twin_of[c.key]], "same_run_as": twin_of[c.key]}),
+            "cell": dataclasses.asdict(c)} for c in cells]
   return report(experiment, ctx, every, seeds, results_md)
 
 

@@ -33,14 +33,14 @@ def settings(scale):
 def cells(scale, seeds):
   tasks = common.tasks_or_smoke(scale, registry.ABLATION_TASKS)
   return [common.Cell(key=f"{row}-s{seed}",
-                      row=row, column="14-task avg", method=method, train_tasks=tasks, eval_tasks=tasks,
+                      row=row, column=f"{len(tasks)}-task avg", method=method, train_tasks=tasks, eval_tasks=tasks,
                       demos=common.Demos(tasks=tasks), overrides=overrides, seed=seed)
           for row, method, overrides in settings(scale) for seed in seeds]
 
 
 EXPERIMENT = common.Experiment(
     name="e7_ablations", title="Ablations on the 14 tasks: fusion, history length, feature layers (paper Fig. 6)",
-    cells=cells, paper={row: {"14-task avg": v} for row, v in PAPER.items()},
+    cells=cells, paper={row: {f"{len(registry.ABLATION_TASKS)}-task avg": v} for row, v in PAPER.items()},
     paper_note="The paper's fusion bars carry no numbers; its history and layer tables do. Rows \"fusion: joint "
                "(default)\", \"history 4\" and \"layers: all\" are one run (the default configuration).")
 

@@ -22,10 +22,11 @@ def settings(scale):
   """(row, method, overrides) of every ablation."""
   depth = scale.encoder_depth or 12
   third = max(1, depth // 3)
+  last_third = "last" if third == 1 else f"last:{third}"  # spelt as "last" so that the runner sees the twin
   out = [("fusion: joint (default)", "InstructRL", ()), ("fusion: Concat", "Concat", ()), ("fusion: FiLM", "FiLM", ())]
   out += [(f"history {h}", "InstructRL", (f"policy.context={h}",)) for h in (1, 2, 4, 8)]
   out += [(f"layers: {name}", "InstructRL", (f"encoder.features.selection={sel}",))
-          for name, sel in (("last", "last"), ("second to last", "second_to_last"), ("last third", f"last:{third}"),
+          for name, sel in (("last", "last"), ("second to last", "second_to_last"), ("last third", last_third),
                             ("first third", f"first:{third}"), ("all", "all"))]
   return out
 

@@ -38,12 +38,15 @@ def test_every_script_is_listed_and_cells_are_unique():
       assert all(c.method in common.METHODS for c in cells)
 
 
-def test_cells_that_would_train_the_same_policy_are_found():
-  ctx = common.Context(out="unused", cache="unused", scale=common.SCALES["gpu"], deadline=0)
+@pytest.mark.parametrize("scale", ["gpu", "cpu"])
+def test_cells_that_would_train_the_same_policy_are_found(scale):
+  ctx = common.Context(out="unused", cache="unused", scale=common.SCALES[scale], deadline=0)
   for name in NAMES:
     cells = importlib.import_module(f"experiments.{name}").EXPERIMENT.cells(ctx.scale, (0, 1))
     expected = {f"{row}-s{seed}": f"fusion: joint (default)-s{seed}" for row in ("history 4", "layers: all")
                 for seed in (0, 1)} if name == "e7_ablations" else {}
+    if name == "e7_ablations" and scale == "cpu":  # a 4-block encoder: its last third is its last block
+      expected.update({f"layers: last third-s{seed}": f"layers: last-s{seed}" for seed in (0, 1)})
     assert common.twins(ctx, cells) == expected
 
 

@@ -343,7 +343,7 @@ def run_cell(ctx: Context, cell: Cell) -> dict:
     with open(results_path(task)) as f:
       per_task[task] = json.load(f)["results"]["policy"][task]
   result = {"cell": dataclasses.asdict(cell), "train_config": config_lib.to_dict(config), "tasks": per_task,
-            "success": float(np.mean([s["success"] for s in per_task.values()]))}
+            "success": float(np.mean([s["success"] for s in per_task.values()])), "commit": _commit()}
   os.makedirs(cell_dir, exist_ok=True)
   with open(result_path + ".tmp", "w") as f:
     json.dump(result, f, indent=1)
@@ -410,9 +410,16 @@ def group_table(results: list[dict], groups: dict[str, Sequence[str]]) -> tuple[
   return [g for g in [*groups, "Avg."] if any(g in cols for cols in rows.values())], rows
 
 
+def _commits(meta: dict) -> str:
+  cells = meta["cell_commits"]
+  if cells == [meta["commit"]]:
+    return f"commit `{meta['commit']}`"
+  return f"cells run at commit {', '.join(f'`{c}`' for c in cells)}, table written at `{meta['commit']}`"
+
+
 def markdown(experiment: Experiment, columns: list[str], rows: dict[str, dict[str, Pooled]], meta: dict) -> str:
   lines = [f"## {experiment.title}", "",
-           f"Measured: {meta['scale']}; seeds {meta['seeds']}; commit `{meta['commit']}`; {meta['machine']}; "
+           f"Measured: {meta['scale']}; seeds {meta['seeds']}; {_commits(meta)}; {meta['machine']}; "
            f"{meta['date']}. Cells: our success % [95% Wilson interval over the pooled episodes]"
            + (" (the paper's number in brackets)" if experiment.paper else "") + ".",
            ""]
@@ -507,7 +514,8 @@ def report(experiment: Experiment, ctx: Context, results: list[dict], seeds: tup
     experiment = dataclasses.replace(experiment, title=f"{experiment.title}, only {', '.join(ctx.scale.only_methods)}",
                                      paper={row: cols for row, cols in experiment.paper.items() if row in rows})
   meta = {"scale": ctx.scale.describe(), "seeds": list(seeds), "commit": _commit(), "machine": machine(),
-          "date": time.strftime("%Y-%m-%d")}
+          "date": time.strftime("%Y-%m-%d"),
+          "cell_commits": sorted({r.get("commit", "unknown") for r in results})}  # the code each cell ran
   summary = {"experiment": experiment.name, "meta": meta, "columns": columns,
              "rows": {row: {c: {"success": v[0], "episodes": v[1]} for c, v in cols.items()} for row, cols in rows.items()},
              "paper": experiment.paper,

@@ -90,7 +90,14 @@ def test_a_twin_cell_runs_once_and_is_reported_in_both_rows(root):
   assert summary["rows"]["twin row"] == summary["rows"][cell.row]
   assert set(summary["rows"]) == {cell.row, "twin row"} and left_out.row in e8.paper
   assert set(summary["paper"]) == {cell.row} and not any(summary["paper"].values())
+  assert summary["meta"]["cell_commits"] == [summary["meta"]["commit"]]  # each cell records the code it ran
   assert os.listdir(os.path.join(root, "twins", "cells")) == [common.slug(cell.key)]
+
+
+def test_table_header_names_the_commits_its_cells_ran():
+  assert common._commits({"commit": "abc", "cell_commits": ["abc"]}) == "commit `abc`"
+  assert common._commits({"commit": "abc", "cell_commits": ["0f0", "abc"]}) == \
+      "cells run at commit `0f0`, `abc`, table written at `abc`"
 
 
 @pytest.mark.parametrize("name", NAMES)

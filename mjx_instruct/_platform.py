@@ -95,27 +95,19 @@ def avoid_lapack_cholesky_hang() -> bool:
   return True
 
 
-# A rollout's program is a few MB; this keeps the programs of hundreds of task x config pairs.
-COMPILATION_CACHE_MAX_BYTES = 4 << 30
-
-
 def enable_compilation_cache(default_dir: str) -> str:
   """Keeps compiled XLA programs on disk so that a later process skips their compile.
 
   An episode rollout compiles for 30-60 s and then runs for seconds, and most runs compile programs
   an earlier run already compiled (another checkpoint of the same config, a re-run). JAX's own
-  settings win: JAX_COMPILATION_CACHE_DIR (or jax.config) names the folder,
-  JAX_ENABLE_COMPILATION_CACHE=false turns caching off, and JAX_COMPILATION_CACHE_MAX_SIZE (bytes)
-  replaces our cap of COMPILATION_CACHE_MAX_BYTES, past which the least recently used programs go.
-  Returns the folder in use ('' when off).
+  settings win: JAX_COMPILATION_CACHE_DIR (or jax.config) names the folder, and
+  JAX_ENABLE_COMPILATION_CACHE=false turns caching off. Returns the folder in use ('' when off).
   """
   import jax
   if not jax.config.jax_enable_compilation_cache:
     return ""
   if not jax.config.jax_compilation_cache_dir:
     jax.config.update("jax_compilation_cache_dir", os.path.abspath(os.path.expanduser(default_dir)))
-  if jax.config.jax_compilation_cache_max_size == -1 and "JAX_COMPILATION_CACHE_MAX_SIZE" not in os.environ:
-    jax.config.update("jax_compilation_cache_max_size", COMPILATION_CACHE_MAX_BYTES)
   return jax.config.jax_compilation_cache_dir
 
 

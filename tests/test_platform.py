@@ -27,24 +27,18 @@ def test_batched_cholesky_on_cpu_calls_no_lapack():
 
 @pytest.fixture
 def restore_cache_config():
-  names = ("jax_compilation_cache_dir", "jax_enable_compilation_cache", "jax_compilation_cache_max_size")
-  saved = [getattr(jax.config, name) for name in names]
+  saved = jax.config.jax_compilation_cache_dir, jax.config.jax_enable_compilation_cache
   yield
-  for name, value in zip(names, saved):
-    jax.config.update(name, value)
+  jax.config.update("jax_compilation_cache_dir", saved[0])
+  jax.config.update("jax_enable_compilation_cache", saved[1])
 
 
 def test_compilation_cache_defaults_but_defers_to_jax_settings(restore_cache_config, tmp_path, monkeypatch):
   jax.config.update("jax_compilation_cache_dir", None)
-  jax.config.update("jax_compilation_cache_max_size", -1)
-  monkeypatch.delenv("JAX_COMPILATION_CACHE_MAX_SIZE", raising=False)
   assert _platform.enable_compilation_cache(str(tmp_path / "a")) == str(tmp_path / "a")
   assert jax.config.jax_compilation_cache_dir == str(tmp_path / "a")
-  assert jax.config.jax_compilation_cache_max_size == _platform.COMPILATION_CACHE_MAX_BYTES
-  # A folder or cap already chosen (JAX_COMPILATION_CACHE_DIR / _MAX_SIZE, jax.config) stays.
-  jax.config.update("jax_compilation_cache_max_size", 123)
+  # A folder already chosen (JAX_COMPILATION_CACHE_DIR, jax.config) stays.
   assert _platform.enable_compilation_cache(str(tmp_path / "b")) == str(tmp_path / "a")
-  assert jax.config.jax_compilation_cache_max_size == 123
   jax.config.update("jax_enable_compilation_cache", False)  # JAX_ENABLE_COMPILATION_CACHE=false
   assert _platform.enable_compilation_cache(str(tmp_path / "b")) == ""
   monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))

@@ -59,6 +59,10 @@ def test_tasks_option_runs_any_experiment_on_other_tasks_and_says_so(capsys):
   e5 = importlib.import_module("experiments.e5_tuned_instructions").EXPERIMENT
   assert {c.train_tasks for c in e5.cells(scale, (0,))} == {("open_drawer",), ("turn_tap",)}
   assert "only tasks open_drawer, turn_tap (not the paper's list)" in scale.describe()
+  assert common.scale_with_tasks(scale, None, parser) is scale
+  with pytest.raises(SystemExit):
+    common.scale_with_tasks(scale, "open_drawer,no_such_task", parser)
+  assert "no_such_task" in capsys.readouterr().err
 
 
 def test_methods_option_runs_only_those_methods_cells_and_says_so(capsys):
@@ -71,10 +75,6 @@ def test_methods_option_runs_only_those_methods_cells_and_says_so(capsys):
     common.scale_with_methods(e1, common.SCALES["cpu"], "InstructRL,FiLM", parser)
   err = capsys.readouterr().err
   assert "no method(s) ['FiLM']" in err and "From scratch" in err
-  assert common.scale_with_tasks(scale, None, parser) is scale
-  with pytest.raises(SystemExit):
-    common.scale_with_tasks(scale, "open_drawer,no_such_task", parser)
-  assert "no_such_task" in capsys.readouterr().err
 
 
 def test_a_twin_cell_runs_once_and_is_reported_in_both_rows(root):

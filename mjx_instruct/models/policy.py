@@ -26,6 +26,7 @@ import dataclasses
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from mjx_instruct.models import transformer as tfm
@@ -105,14 +106,12 @@ class InstructRLPolicy(nn.Module):
     return jnp.concatenate([raw[..., POSITION], quaternion, jax.nn.sigmoid(raw[..., GRIPPER])], axis=-1)
 
 
-_UPPER_TRIANGLE = tuple(zip(*[(i, j) for i in range(4) for j in range(i, 4)]))
-
-
 def action_features(actions: jax.Array) -> jax.Array:
   """[..., 8] actions -> [..., 14]: position, the upper triangle of q q^T (the same for q and -q, zero
   for q = 0, continuous, and it determines the rotation), gripper."""
   q = actions[..., QUATERNION]
-  outer = (q[..., :, None] * q[..., None, :])[..., _UPPER_TRIANGLE[0], _UPPER_TRIANGLE[1]]
+  rows, columns = np.triu_indices(4)
+  outer = q[..., rows] * q[..., columns]
   return jnp.concatenate([actions[..., POSITION], outer, actions[..., GRIPPER]], axis=-1)
 
 

@@ -113,10 +113,11 @@ def m3ae_objective(config: m3ae_lib.M3AEConfig, vocabulary: np.ndarray | None = 
     targets = jnp.asarray(index)
 
   def target(tokens):
-    return tokens if targets is None else jnp.maximum(targets[tokens], 0)
-
-  def outside_vocabulary(tokens):
-    return jnp.zeros((), jnp.int32) if targets is None else jnp.sum(targets[tokens] < 0)
+    """-> (softmax column of each token, how many tokens have none)."""
+    if targets is None:
+      return tokens, jnp.zeros((), jnp.int32)
+    columns = targets[tokens]
+    return jnp.maximum(columns, 0), jnp.sum(columns < 0)
 
   def init(rng, batch):
     params_rng, masking_rng = jax.random.split(rng)
@@ -129,18 +130,18 @@ def m3ae_objective(config: m3ae_lib.M3AEConfig, vocabulary: np.ndarray | None = 
                       rngs={"masking": paired_rng})
     image_loss = masked_patch_mse(out["pixels"], out["target_pixels"], out["image_masked"])
     text_weights = out["text_masked"] * (1.0 - batch["padding_mask"])
-    text_loss, text_accuracy = masked_token_cross_entropy(out["logits"], target(batch["tokens"]), text_weights)
+    text_targets, outside = target(batch["tokens"])
+    text_loss, text_accuracy = masked_token_cross_entropy(out["logits"], text_targets, text_weights)
     total = config.image_loss_weight * image_loss + config.text_loss_weight * text_loss
     metrics = {"image_loss": image_loss, "text_loss": text_loss, "text_accuracy": text_accuracy}
-    outside = outside_vocabulary(batch["tokens"])
     if "text_tokens" in batch:
       text_out = model.apply({"params": params}, None, batch["text_tokens"], batch["text_padding_mask"], compact,
                              rngs={"masking": text_rng})
       weights = text_out["text_masked"] * (1.0 - batch["text_padding_mask"])
-      text_only_loss, text_only_accuracy = masked_token_cross_entropy(
-          text_out["logits"], target(batch["text_tokens"]), weights)
+      text_only_targets, text_only_outside = target(batch["text_tokens"])
+      text_only_loss, text_only_accuracy = masked_token_cross_entropy(text_out["logits"], text_only_targets, weights)
       total = total + config.text_only_loss_weight * text_only_loss
-      outside = outside + outside_vocabulary(batch["text_tokens"])
+      outside = outside + text_only_outside
       metrics.update(text_only_loss=text_only_loss, text_only_accuracy=text_only_accuracy)
     if "image_embedding" in out:
       contrastive_loss, contrastive = clip_lib.contrastive_loss(

@@ -22,9 +22,7 @@ same DIR to time a warm one: any later evaluation of a checkpoint of the same co
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import statistics
 import time
 
@@ -41,6 +39,8 @@ from mjx_instruct.tasks import registry
 from mjx_instruct.train import config as config_lib
 from mjx_instruct.train import parallel
 from mjx_instruct.train.model import BCModel
+
+import bench_meta  # beside this script
 
 
 def agent_spec(args, agent_name: str) -> tuple[runner.AgentSpec, str]:
@@ -157,11 +157,7 @@ def main():
       print(f"{agent:7s} chunk {size:5d} on {row['devices']} device(s): {row['episodes_per_s']:8.1f} episodes/s, "
             f"500 episodes in {row['seconds_for_500']:6.1f} s, compile {row['compile_s']:.0f} s{warm}")
   if args.json:
-    meta = {"backend": jax.default_backend(), "devices": [str(d) for d in mesh.devices.flat],
-            "python": platform.python_version(), "jax": jax.__version__}
-    with open(args.json, "w") as f:
-      json.dump({"meta": meta, "results": results}, f, indent=2)
-    print(f"wrote {args.json}")
+    bench_meta.write_results(args.json, mesh, results)
 
 
 if __name__ == "__main__":

@@ -16,8 +16,6 @@ it on the devices (median of 5).
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import time
 
@@ -30,6 +28,8 @@ from mjx_instruct.train import config as config_lib
 from mjx_instruct.train import data_source, parallel
 from mjx_instruct.train import step as step_lib
 from mjx_instruct.train.model import BCModel
+
+import bench_meta  # beside this script
 
 
 def _config(args, mode: str, batch: int) -> config_lib.TrainConfig:
@@ -122,11 +122,7 @@ def main():
             f"({row['windows_per_s']:9.0f} windows/s), compile {row['compile_and_first_step_s']:.1f} s, "
             f"host batch {1e3 * row['host_batch_s']:.1f} ms, loss {row['loss']:.4f}")
   if args.json:
-    meta = {"backend": jax.default_backend(), "devices": [str(d) for d in mesh.devices.flat],
-            "python": platform.python_version(), "jax": jax.__version__}
-    with open(args.json, "w") as f:
-      json.dump({"meta": meta, "results": results}, f, indent=2)
-    print(f"wrote {args.json}")
+    bench_meta.write_results(args.json, mesh, results)
 
 
 if __name__ == "__main__":

@@ -92,6 +92,7 @@ def bench_suite(args, agent_name: str, mesh) -> dict:
   wall = time.perf_counter() - start
   summaries = report[agent_name]
   return {"agent": agent_name, "suite": tasks, "episodes": args.episodes, "chunk": size, "config": config_name,
+          "dtype": args.dtype,
           "compile_workers": args.compile_workers, "compile_cache": args.compile_cache,
           "cache_entries_before": args.cache_entries, "wall_s": wall,
           "compile_s": {t: s["compile_s"] for t, s in summaries.items()},

@@ -1,8 +1,10 @@
 """Behaviour-cloning training throughput: steps/s of the real, data-parallel train step.
 
-Two modes, each at several global batch sizes (paper: 512 windows of 4 steps, K = 3 cameras):
-  cached     frozen encoder: the step reads precomputed features (what `paper` trains with)
-  trainable  the encoder runs inside the step on uint8 images, with RGB jitter (`scratch`/finetune)
+Three modes, each at several global batch sizes (paper: 512 windows of 4 steps, K = 3 cameras):
+  cached       frozen encoder: each batch carries its windows' precomputed features from the host
+  cached_rows  frozen encoder, what the trainer does: the feature table lives on the devices and each
+               batch carries only row indices into it (the step gathers on the device)
+  trainable    the encoder runs inside the step on uint8 images, with RGB jitter (`scratch`/finetune)
 The step is mjx_instruct.train.step.make_train_step, jitted with the trainer's shardings over a
 ("data",) mesh of --devices devices (default all), so numbers are per global batch. Timings are
 medians of --repeats steps after two warm-up steps; batches are placed on the devices beforehand,

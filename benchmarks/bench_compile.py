@@ -17,7 +17,6 @@ XLA compile separately for, on one env (no vmap):
 import argparse
 import copy
 import dataclasses
-import json
 import time
 
 import mjx_instruct  # noqa: F401  (sets XLA flags before jax loads)
@@ -28,6 +27,8 @@ import mujoco
 from mujoco import mjx
 
 from mjx_instruct.tasks import env as env_lib
+
+import bench_meta  # beside this script
 
 VARIANTS = {
     "contacts off": lambda opt: setattr(opt, "disableflags", opt.disableflags | mujoco.mjtDisableBit.mjDSBL_CONTACT),
@@ -74,13 +75,9 @@ def main():
     rows.append(row)
     print(f"{name:28s} trace + lower {row['lower_s']:6.1f} s   XLA compile {row['compile_s']:6.1f} s", flush=True)
   if args.json:
-    device = jax.devices()[0]
-    meta = {"task": args.task, "image_size": args.image_size, "cameras": list(env.config.cameras),
-            "device_kind": device.device_kind, "backend": jax.default_backend(), "jax": jax.__version__,
-            "mujoco": mujoco.__version__, "controller": dataclasses.asdict(env.config.controller)}
-    with open(args.json, "w") as f:
-      json.dump({"meta": meta, "results": rows}, f, indent=2, default=str)
-    print(f"wrote {args.json}")
+    bench_meta.write_results(args.json, jax.devices()[:1], rows, task=args.task, image_size=args.image_size,
+                             cameras=list(env.config.cameras), mujoco=mujoco.__version__,
+                             controller=dataclasses.asdict(env.config.controller))
 
 
 if __name__ == "__main__":

@@ -158,7 +158,7 @@ def main():
       print(f"{agent:7s} chunk {size:5d} on {row['devices']} device(s): {row['episodes_per_s']:8.1f} episodes/s, "
             f"500 episodes in {row['seconds_for_500']:6.1f} s, compile {row['compile_s']:.0f} s{warm}")
   if args.json:
-    bench_meta.write_results(args.json, mesh, results)
+    bench_meta.write_results(args.json, list(mesh.devices.flat), results)
 
 
 if __name__ == "__main__":

@@ -160,13 +160,13 @@ def main():
                       help="measure nothing: write DOCS/tasks.md from the rows in --out (e.g. copied from a GPU run), "
                            "with the thumbnails already in DOCS/tasks/")
   args = parser.parse_args()
+  if args.docs_only and not args.docs:
+    parser.error("--docs-only needs --docs DIR")
   names = args.tasks or list(registry.available_tasks())
   device = f"{jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}"
   parts = [f"{args.out}.part{k}.json" for k in range(args.workers)] if args.workers > 1 else []
   rows = {r["task"]: r for path in [args.out, *parts] for r in load_rows(path)}
   pending = [] if args.docs_only else [n for n in names if n not in rows]
-  if args.docs_only and not args.docs:
-    parser.error("--docs-only needs --docs DIR")
   if args.workers > 1:
     run_workers(pending, args.workers, args)
     rows.update({r["task"]: r for path in parts for r in load_rows(path)})

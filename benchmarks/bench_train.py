@@ -124,7 +124,7 @@ def main():
             f"({row['windows_per_s']:9.0f} windows/s), compile {row['compile_and_first_step_s']:.1f} s, "
             f"host batch {1e3 * row['host_batch_s']:.1f} ms, loss {row['loss']:.4f}")
   if args.json:
-    bench_meta.write_results(args.json, mesh, results)
+    bench_meta.write_results(args.json, list(mesh.devices.flat), results)
 
 
 if __name__ == "__main__":

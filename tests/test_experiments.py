@@ -18,6 +18,7 @@ pytestmark = pytest.mark.xdist_group("experiments")
 
 NAMES = ["e1_single_task", "e2_multi_task", "e3_instructions", "e4_unseen_instructions", "e5_tuned_instructions",
          "e6_encoder_scaling", "e7_ablations", "e8_sample_efficiency"]
+INVESTIGATIONS = ["multitask_budget"]  # ours, not the paper's: same runner, own tables
 SMOKE = common.SCALES["smoke"]
 
 
@@ -29,7 +30,7 @@ def root(tmp_path_factory):
 def test_every_script_is_listed_and_cells_are_unique():
   here = os.path.join(os.path.dirname(common.__file__))
   assert sorted(f[:-3] for f in os.listdir(here) if f.startswith("e") and f.endswith(".py")) == NAMES
-  for name in NAMES:
+  for name in NAMES + INVESTIGATIONS:
     experiment = importlib.import_module(f"experiments.{name}").EXPERIMENT
     assert experiment.name == name
     for scale in ("cpu", "gpu", "paper"):
@@ -100,7 +101,7 @@ def test_table_header_names_the_commits_its_cells_ran():
       "cells run at commit `0f0`, `abc`, table written at `abc`"
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", NAMES + INVESTIGATIONS)
 def test_smoke_run_writes_results_table_and_figure(name, root):
   experiment = importlib.import_module(f"experiments.{name}").EXPERIMENT
   results_md = os.path.join(root, "RESULTS.md")

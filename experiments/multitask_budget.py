@@ -5,7 +5,7 @@ e7's multi-task policy on open_drawer + turn_tap scored 39% on open_drawer, wher
 policies scored 64%, after the same number of steps and batch. With N tasks in the mix, each task gets
 1/N of the windows. This trains the multi-task policy again with N times the steps and, separately, with
 N times the batch (each task then gets as many windows as a single-task run, in as many steps), beside the
-single-task policies and the multi-task default.
+single-task policies, also trained N times as long, and the multi-task default.
 
     python -m experiments.multitask_budget --scale cpu --budget-minutes 60   # re-run until it exits 0
 """
@@ -25,10 +25,13 @@ def cells(scale, seeds):
   out = [common.Cell(key=f"{row}-s{seed}", row=row, column="all tasks", method="InstructRL", train_tasks=tasks,
                      eval_tasks=tasks, demos=common.Demos(tasks=tasks), overrides=overrides, seed=seed)
          for row, overrides in multi for seed in seeds]
-  # Single-task cells train on the same demos file (every task's demos), on one task's windows.
-  out += [common.Cell(key=f"single-{task}-s{seed}", row="single-task", column=task, method="InstructRL",
-                      train_tasks=(task,), eval_tasks=(task,), demos=common.Demos(tasks=tasks), seed=seed)
-          for task in tasks for seed in seeds]
+  # Single-task cells train on the same demos file (every task's demos), on one task's windows; their
+  # longer run tells whether the multi-task policy gains from the other tasks or only from more steps.
+  single = [("single-task", "", ()), (f"single-task, {n}x steps", f"-{n}x", (f"steps={n * scale.train_steps}",))]
+  out += [common.Cell(key=f"single-{task}{suffix}-s{seed}", row=row, column=task, method="InstructRL",
+                      train_tasks=(task,), eval_tasks=(task,), demos=common.Demos(tasks=tasks), overrides=overrides,
+                      seed=seed)
+          for row, suffix, overrides in single for task in tasks for seed in seeds]
   return out
 
 

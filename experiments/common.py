@@ -475,9 +475,9 @@ def write_figure(experiment: Experiment, columns: list[str], rows: dict[str, dic
   ax.set_ylabel("success %")
   ax.set_ylim(0, 100)
   ax.set_title(textwrap.fill(experiment.title, 90), fontsize=9)
-  ax.legend(fontsize=7)
+  ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)  # beside: never over a bar
   fig.tight_layout()
-  fig.savefig(path, dpi=110)
+  fig.savefig(path, dpi=110, bbox_inches="tight")
   plt.close(fig)
 
 

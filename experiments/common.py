@@ -240,7 +240,8 @@ def make_once(ctx: Context, path: str, done: str, what: str, make: Callable[[], 
   return path
 
 
-def demos_stage(ctx: Context, spec: Demos) -> str:
+def demos_path(ctx: Context, spec: Demos) -> tuple[demos_lib.DemoConfig, str]:
+  """The demos a spec asks for at this scale and their folder in the cache (made or not)."""
   scale = ctx.scale
   per_variation, per_task = spec.per_variation, spec.per_task
   if per_variation is None and per_task is None:
@@ -252,7 +253,11 @@ def demos_stage(ctx: Context, spec: Demos) -> str:
       batch=scale.demo_batch, seed=0, token_length=spec.text_length or scale.text_length,
       instructions=spec.instructions,
       splits=splits_lib.SplitConfig(validation_fraction=0.1, heldout_variations=spec.heldout_variations))
-  path = os.path.join(ctx.cache, "demos", _digest(config.to_json()))
+  return config, os.path.join(ctx.cache, "demos", _digest(config.to_json()))
+
+
+def demos_stage(ctx: Context, spec: Demos) -> str:
+  config, path = demos_path(ctx, spec)
   done = os.path.join(path, "COMPLETE")
 
   def make():
@@ -264,13 +269,19 @@ def demos_stage(ctx: Context, spec: Demos) -> str:
   return make_once(ctx, path, done, f"demos {path}", make)
 
 
-def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: int) -> str:
+def encoder_path(ctx: Context, objective: str, model: str | None, text_length: int
+                 ) -> tuple[pretrain_lib.PretrainConfig, str]:
+  """The pretraining run an encoder needs at this scale and its folder in the cache (made or not)."""
   config = ctx.scale.pretrain_config(objective, model, text_length)
   # Keyed by the fields that differ from PretrainConfig's defaults, so a field added later (at a default
   # that changes nothing) keeps finished encoders; a changed default is caught by the stored config.
   defaults = dataclasses.asdict(pretrain_lib.PretrainConfig())
   changed = {k: v for k, v in dataclasses.asdict(config).items() if v != defaults[k]}
-  path = os.path.join(ctx.cache, "encoders", f"{objective}-{_digest(changed)}")
+  return config, os.path.join(ctx.cache, "encoders", f"{objective}-{_digest(changed)}")
+
+
+def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: int) -> str:
+  config, path = encoder_path(ctx, objective, model, text_length)
   pretrain_lib.check_stored_config(config, path)  # also for a finished encoder, which make_once reuses
 
   def make():  # pretraining writes summary.json last
@@ -280,13 +291,13 @@ def encoder_stage(ctx: Context, objective: str, model: str | None, text_length: 
   return make_once(ctx, path, os.path.join(path, "summary.json"), f"encoder pretraining {path}", make)
 
 
-def train_config(ctx: Context, cell: Cell, data_path: str, encoder_path: str) -> config_lib.TrainConfig:
+def train_config(ctx: Context, cell: Cell, data_path: str, encoder_dir: str) -> config_lib.TrainConfig:
   """The method's named config at this scale; encoders without pretraining get the pretrained ones' architecture."""
   scale, method = ctx.scale, METHODS[cell.method]
   architecture = scale.pretrain_config(method.pretrain or "m3ae", cell.encoder_model, cell.demos.text_length)
   encoder = [o for o in architecture.encoder_overrides() if not o.startswith("encoder.features.encoder=")]
-  if encoder_path:
-    encoder.append(f"encoder.checkpoint={encoder_path}")
+  if encoder_dir:
+    encoder.append(f"encoder.checkpoint={encoder_dir}")
   overrides = [*encoder, f"steps={scale.train_steps}", f"global_batch={scale.batch}", f"seed={cell.seed}",
                f"data.path={data_path}", f"data.tasks={','.join(cell.train_tasks)}",
                f"optim.warmup_steps={min(1000, scale.train_steps // 10)}",
@@ -299,14 +310,17 @@ def train_config(ctx: Context, cell: Cell, data_path: str, encoder_path: str) ->
 def run_cell(ctx: Context, cell: Cell) -> dict:
   cell_dir = os.path.join(ctx.out, "cells", slug(cell.key))
   result_path = os.path.join(cell_dir, "result.json")
+  method = METHODS[cell.method]
+  text_length = cell.demos.text_length or ctx.scale.text_length
   if os.path.exists(result_path):
     with open(result_path) as f:
-      return json.load(f)
+      result = json.load(f)
+    encoder = encoder_path(ctx, method.pretrain, cell.encoder_model, text_length)[1] if method.pretrain else ""
+    check_finished_cell(ctx, cell, result, train_config(ctx, cell, demos_path(ctx, cell.demos)[1], encoder), cell_dir)
+    return result
   data_path = demos_stage(ctx, cell.demos)
-  method = METHODS[cell.method]
-  encoder_path = (encoder_stage(ctx, method.pretrain, cell.encoder_model, cell.demos.text_length or
-                               ctx.scale.text_length) if method.pretrain else "")
-  config = train_config(ctx, cell, data_path, encoder_path)
+  encoder = encoder_stage(ctx, method.pretrain, cell.encoder_model, text_length) if method.pretrain else ""
+  config = train_config(ctx, cell, data_path, encoder)
   run_dir = os.path.join(cell_dir, "run")
   ctx.check_time(f"training {cell.key}")
   ctx.log(f"train {cell.key}: {config.name}, {config.steps} steps on {', '.join(cell.train_tasks)}")
@@ -349,6 +363,31 @@ def run_cell(ctx: Context, cell: Cell) -> dict:
     json.dump(result, f, indent=1)
   os.replace(result_path + ".tmp", result_path)
   return result
+
+
+def check_finished_cell(ctx: Context, cell: Cell, result: dict, config: config_lib.TrainConfig, cell_dir: str) -> None:
+  """A finished cell's result stands for the configuration that measured it. After a change to the scale,
+  the method or the cell, reporting it under the new header would be wrong, so this refuses instead."""
+  def flat(tree, prefix=""):
+    out = {}
+    for key, value in tree.items():
+      if isinstance(value, dict):
+        out.update(flat(value, f"{prefix}{key}."))
+      else:  # cache folders compare by their content key: the output root may have moved
+        out[prefix + key] = os.path.basename(value) if key in ("path", "checkpoint") and value else value
+    return out
+  expected, stored = flat(json.loads(json.dumps(config_lib.to_dict(config)))), flat(result["train_config"])
+  differ = [f"{k}: {stored[k]!r} -> {expected[k]!r}" for k in sorted(expected.keys() & stored.keys())
+            if expected[k] != stored[k]]  # a field added since keeps its default: not a change
+  if sorted(result["tasks"]) != sorted(cell.eval_tasks):
+    differ.append(f"evaluated tasks: {sorted(result['tasks'])} -> {sorted(cell.eval_tasks)}")
+  episodes = sorted({s["episodes"] for s in result["tasks"].values()})
+  if episodes != [ctx.scale.episodes]:
+    differ.append(f"episodes per task: {episodes} -> {ctx.scale.episodes}")
+  if differ:
+    raise ValueError(f"cell {cell.key} finished under another configuration ({'; '.join(differ)}), so its result "
+                     f"cannot be reported for this one. Move {cell_dir} aside (nothing is deleted) and re-run to "
+                     "measure it again, or run with the scale and code it was measured at")
 
 
 def check_cell(ctx: Context, cell: Cell) -> None:

@@ -93,6 +93,13 @@ def test_a_twin_cell_runs_once_and_is_reported_in_both_rows(root):
   assert set(summary["paper"]) == {cell.row} and not any(summary["paper"].values())
   assert summary["meta"]["cell_commits"] == [summary["meta"]["commit"]]  # each cell records the code it ran
   assert os.listdir(os.path.join(root, "twins", "cells")) == [common.slug(cell.key)]
+  # The finished cell is not reported under a header it was not measured at; its result stays.
+  longer = dataclasses.replace(scale, train_steps=SMOKE.train_steps + 1, episodes=SMOKE.episodes * 2)
+  with pytest.raises(ValueError, match=rf"finished under another configuration \(.*[(; ]steps: {SMOKE.train_steps} "
+                                       rf"-> {SMOKE.train_steps + 1};.*episodes per task: \[{SMOKE.episodes}\] -> "
+                                       rf"{2 * SMOKE.episodes}\)"):
+    common.run(experiment, root, longer, log=lambda *_: None)
+  assert os.path.exists(os.path.join(root, "twins", "cells", common.slug(cell.key), "result.json"))
 
 
 def test_table_header_names_the_commits_its_cells_ran():

@@ -109,8 +109,13 @@ class Scale:
   max_cells: int = 0                 # > 0: run only the first cells; the others are built and checked (CPU tests)
   encoder_sizes: tuple[str, ...] = ("B/32", "B/16", "L/16", "H/16")  # the encoder-scaling sweep
 
-  def describe(self) -> str:
-    size = self.encoder + (f" (width {self.encoder_width}, depth {self.encoder_depth})" if self.encoder_width else "")
+  def describe(self, encoder_sizes: Sequence[str] = ()) -> str:
+    """encoder_sizes: the sizes an encoder sweep's cells name (each one a preset, except the scale's own)."""
+    own = f"width {self.encoder_width}, depth {self.encoder_depth}" if self.encoder_width else ""
+    size = self.encoder + (f" ({own})" if own else "")
+    if encoder_sizes:
+      size = f"sizes {', '.join(encoder_sizes)} (presets" + (
+          f", except the scale's own {self.encoder}: {own})" if own and self.encoder in encoder_sizes else ")")
     return (f"scale `{self.name}`: {self.image_size} px, {self.demos_per_task} demos/task, {self.train_steps} steps "
             f"x batch {self.batch}, encoder {size} pretrained {self.pretrain_steps} steps on {self.pretrain_scenes} "
             f"scenes, {self.episodes} eval episodes/task" +
@@ -552,7 +557,8 @@ def report(experiment: Experiment, ctx: Context, results: list[dict], seeds: tup
   if ctx.scale.only_methods:  # rows of the methods left out would hold the paper's numbers alone
     experiment = dataclasses.replace(experiment, title=f"{experiment.title}, only {', '.join(ctx.scale.only_methods)}",
                                      paper={row: cols for row, cols in experiment.paper.items() if row in rows})
-  meta = {"scale": ctx.scale.describe(), "seeds": list(seeds), "commit": _commit(), "machine": machine(),
+  sizes = list(dict.fromkeys(r["cell"]["encoder_model"] for r in results if r["cell"].get("encoder_model")))
+  meta = {"scale": ctx.scale.describe(sizes), "seeds": list(seeds), "commit": _commit(), "machine": machine(),
           "date": time.strftime("%Y-%m-%d"),
           "cell_commits": sorted({r.get("commit", "unknown") for r in results})}  # the code each cell ran
   summary = {"experiment": experiment.name, "meta": meta, "columns": columns,

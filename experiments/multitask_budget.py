@@ -37,16 +37,8 @@ def cells(scale, seeds):
 
 def table(results):
   """One column per task (and their average), whichever cells evaluated it."""
-  tasks = list(dict.fromkeys(t for r in results for t in r["tasks"]))
-  by_row = {}
-  for r in results:
-    by_row.setdefault(r["cell"]["row"], []).append(r)
-  rows = {}
-  for row, rs in by_row.items():
-    cols = {t: common.pooled(rs, tasks=(t,)) for t in tasks}
-    cols["Avg."] = common.pooled(rs)
-    rows[row] = {c: v for c, v in cols.items() if v is not None}
-  return [*tasks, "Avg."], rows
+  tasks = dict.fromkeys(t for r in results for t in r["tasks"])
+  return common.group_table(results, {t: (t,) for t in tasks})
 
 
 EXPERIMENT = common.Experiment(

@@ -125,13 +125,23 @@ class Scale:
   def pretrain_config(self, objective: str, model: str | None = None, text_length: int | None = None
                       ) -> pretrain_lib.PretrainConfig:
     named = model is not None and model != self.encoder  # encoder-size sweeps use the named sizes
-    return pretrain_lib.PretrainConfig(
+    config = pretrain_lib.PretrainConfig(
         objective=objective, model=model or self.encoder, width=None if named else self.encoder_width,
         depth=None if named else self.encoder_depth, heads=None if named else self.encoder_heads,
         image_size=self.image_size, text_length=text_length or self.text_length, scenes=self.pretrain_scenes,
         steps=self.pretrain_steps, warmup_steps=min(100, self.pretrain_steps // 10),
         checkpoint_every=max(1, min(1000, self.pretrain_steps)), batch_size=min(64, self.pretrain_scenes),
         probe_scenes=max(30, min(3000, self.pretrain_scenes)))
+    if objective == "clip" and max(config.clip_config().image_depth, config.clip_config().text_depth) > 4:
+      config = dataclasses.replace(config, learning_rate=DEEP_CLIP_LEARNING_RATE)
+    return config
+
+
+# CLIP pretraining at PretrainConfig's 1e-3 collapses (every embedding alike, loss at chance) in towers deeper than
+# 4 blocks: the `gpu` scale's 6 x 192 by step 90, the 12-block tiny/16 by step 150 (batch 64). The 6 x 192 also
+# drifts into it at 3e-4 and trains at 1e-4; the `cpu` scale's 4 x 128 trains at 1e-3 (e3's CLIP-RL).
+# experiments/RESULTS.md (e6) has the runs.
+DEEP_CLIP_LEARNING_RATE = 1e-4
 
 
 SCALES = {

@@ -172,7 +172,11 @@ def _cmd_pretrain(args) -> int:
   from mjx_instruct.train import config as config_lib
   from mjx_instruct.train import pretrain_encoder as pretrain_lib
   config = config_lib.apply_overrides(pretrain_lib.PretrainConfig(), args.set)  # "none" unsets optional fields
-  summary = pretrain_lib.pretrain_encoder(config, args.out, stop_after=args.stop_after)
+  try:
+    summary = pretrain_lib.pretrain_encoder(config, args.out, stop_after=args.stop_after)
+  except (FloatingPointError, pretrain_lib.ContrastiveCollapse) as e:  # the checkpoints saved before it stay
+    print(f"mjx-instruct pretrain: {e}", file=sys.stderr)
+    return 1
   if summary is None:
     return 0
   print(f"\nlinear probe on held-out single-object scenes ({args.out}/summary.json):")

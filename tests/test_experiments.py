@@ -179,6 +179,14 @@ def test_a_cached_encoder_of_another_config_is_refused_not_reused(tmp_path, monk
   assert common.encoder_stage(ctx, "m3ae", None, SMOKE.text_length) == path
 
 
+def test_deep_clip_encoders_pretrain_at_the_rate_that_does_not_collapse():
+  scales = common.SCALES
+  assert scales["cpu"].pretrain_config("clip").learning_rate == 1e-3  # 4 blocks: learns at the default
+  assert scales["cpu"].pretrain_config("clip", "tiny/16").learning_rate == common.DEEP_CLIP_LEARNING_RATE  # 12
+  assert scales["gpu"].pretrain_config("clip").learning_rate == common.DEEP_CLIP_LEARNING_RATE  # 6 blocks
+  assert scales["gpu"].pretrain_config("m3ae").learning_rate == 1e-3  # M3AE learns at 1e-3 at 12 blocks too
+
+
 def test_results_md_sections_are_replaced_not_duplicated():
   text = common.replace_section("# R\n", "e9", "one")
   text = common.replace_section(text, "e9", "two")

@@ -126,6 +126,21 @@ def check_policy_encoder_starts_from(run_dir):
     BCModel.create(wider, pretrain.image_size).initial_params(jax.random.key(1))
 
 
+def test_a_collapsed_clip_run_stops_with_the_fix_and_keeps_its_checkpoints(tmp_path, capsys):
+  # The metrics of the tiny/16 run that collapsed at lr 1e-3 (experiments/RESULTS.md, e6), before and after.
+  assert pretrain_lib.contrastive_collapse({"loss": 4.17124, "grad_norm": 0.237}, 64) is None
+  assert pretrain_lib.contrastive_collapse({"loss": 4.15888, "grad_norm": 5.3e-5}, 64).startswith("loss 4.1589 is chance")
+  assert pretrain_lib.contrastive_collapse({"loss": 4.15888, "grad_norm": 5.3e-5}, 32) is None  # not chance for 32
+  out = tmp_path / "collapsing"
+  config = dataclasses.replace(TINY, objective="clip", steps=100, checkpoint_every=25, learning_rate=0.1)
+  settings = [a for k, v in dataclasses.asdict(config).items() for a in ("--set", f"{k}={v}")]
+  assert cli.main(["pretrain", "--out", str(out)] + settings) == 1
+  assert re.search(r"collapsed by step 50: loss 1.386\d is chance \(ln 4 = 1.3863\).*Lower learning_rate \(now 0.1",
+                   capsys.readouterr().err)
+  assert ocp.CheckpointManager(str(out / "checkpoints")).all_steps() == [25]  # step 50 collapsed: not saved
+  assert not (out / "summary.json").exists()
+
+
 def test_clip_rl_encoder_pretrains_on_the_same_pairs_and_loads_into_the_policy(tmp_path, capsys):
   out = str(tmp_path / "clip")
   wanted = dataclasses.replace(TINY, objective="clip", steps=2, width=None, depth=2, heads=2)

@@ -141,6 +141,37 @@ def _check_run_dir(config: PretrainConfig, out_dir: str) -> None:
     json.dump(dataclasses.asdict(config), f, indent=2)
 
 
+class ContrastiveCollapse(RuntimeError):
+  """A contrastive run stuck at chance: every image and caption embeds alike, and no gradient leads away."""
+
+
+def contrastive_collapse(metrics: dict, batch_size: int) -> str | None:
+  """What is wrong if a contrastive step's metrics show collapse, else None.
+
+  Equal embeddings make every logit equal: the loss is ln(batch) whatever the targets, and its gradient
+  cancels exactly, so training cannot leave that point. Our caption scenes look alike (one table, one to
+  three small objects, templated captions), so at init every embedding is already close to the others; a
+  tower deeper than 4 blocks at too high a learning rate closes the gap within the first hundred steps.
+  """
+  chance = float(np.log(batch_size))
+  if abs(metrics["loss"] - chance) < 5e-3 and metrics["grad_norm"] < 1e-3:
+    return (f"loss {metrics['loss']:.4f} is chance (ln {batch_size} = {chance:.4f}) and the gradient norm is "
+            f"{metrics['grad_norm']:.1e}")
+  return None
+
+
+def check_step_metrics(config: PretrainConfig, metrics: dict, step: int, out_dir: str) -> None:
+  """Stops a run whose logged step went non-finite or, for CLIP, collapsed."""
+  if metrics["all_finite"] < 1.0:
+    raise FloatingPointError(f"non-finite loss or gradient at step {step}: {metrics}")
+  if config.objective == "clip" and (problem := contrastive_collapse(metrics, config.batch_size)):
+    raise ContrastiveCollapse(
+        f"{out_dir}: CLIP pretraining collapsed by step {step}: {problem}. Lower learning_rate (now "
+        f"{config.learning_rate:g}; a 6-block, 192-wide CLIP on these scenes collapsed at 1e-3 and 3e-4 and trained "
+        "at 1e-4) and pretrain into a new folder. This folder's checkpoints hold the collapsed encoder, so resuming "
+        "them collapses again.")
+
+
 @dataclasses.dataclass
 class CaptionData:
   images: np.ndarray        # uint8 [N * ncam, H, W, 3]
@@ -216,28 +247,29 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
   params, opt_state = state["params"], state["opt_state"]
   end = config.steps if stop_after is None else min(stop_after, config.steps)
   bar = tqdm(range(start, end), initial=start, total=config.steps, desc="pretrain", unit="step", disable=not progress)
-  for step in bar:
-    params, opt_state, metrics = step_fn(params, opt_state, batch_at(data, config, step),
-                                         jax.random.fold_in(rng, step))
-    done = step + 1
-    if done % 50 == 0 or done == config.steps:
-      host = {k: float(v) for k, v in jax.device_get(metrics).items()}
-      if host["all_finite"] < 1.0:
-        raise FloatingPointError(f"non-finite loss or gradient at step {done}: {host}")
-      bar.set_postfix({k: f"{v:.3f}" for k, v in host.items() if k.endswith("loss")})
-      with open(history_path, "a") as f:
-        f.write(json.dumps(dict(host, step=done)) + "\n")
-    out_of_time = deadline is not None and time.monotonic() >= deadline and done < end
-    if done % config.checkpoint_every == 0 or done == end or out_of_time:
-      manager.save(done, args=ocp.args.StandardSave({"params": params, "opt_state": opt_state}))
-      if not progress:
-        log(f"pretrain step {done}/{config.steps}: " + ", ".join(
-            f"{k} {float(v):.3f}" for k, v in jax.device_get(metrics).items() if k.endswith("loss")))
-    if out_of_time:
-      end = done
-      break
-  manager.wait_until_finished()
-  manager.close()
+  try:  # a run stopped by an error keeps the checkpoints it has saved
+    for step in bar:
+      params, opt_state, metrics = step_fn(params, opt_state, batch_at(data, config, step),
+                                           jax.random.fold_in(rng, step))
+      done = step + 1
+      if done % 50 == 0 or done == config.steps:
+        host = {k: float(v) for k, v in jax.device_get(metrics).items()}
+        check_step_metrics(config, host, done, out_dir)
+        bar.set_postfix({k: f"{v:.3f}" for k, v in host.items() if k.endswith("loss")})
+        with open(history_path, "a") as f:
+          f.write(json.dumps(dict(host, step=done)) + "\n")
+      out_of_time = deadline is not None and time.monotonic() >= deadline and done < end
+      if done % config.checkpoint_every == 0 or done == end or out_of_time:
+        manager.save(done, args=ocp.args.StandardSave({"params": params, "opt_state": opt_state}))
+        if not progress:
+          log(f"pretrain step {done}/{config.steps}: " + ", ".join(
+              f"{k} {float(v):.3f}" for k, v in jax.device_get(metrics).items() if k.endswith("loss")))
+      if out_of_time:
+        end = done
+        break
+  finally:
+    manager.wait_until_finished()
+    manager.close()
   if end < config.steps:
     log(f"stopped after step {end} of {config.steps}; run again to continue")
     return None

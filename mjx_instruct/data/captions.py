@@ -43,6 +43,7 @@ MAX_OBJECTS = 3
 SPAWN_LOW, SPAWN_HIGH = (0.0, -0.27), (0.38, 0.27)
 POSITION_BINS = ("right", "centre", "left")  # y thirds of the spawn area, robot's view
 _HIDDEN_Z = -1.0  # below the floor: out of every camera's view and shadow
+RENDER_CHUNK = 64  # scenes per compiled render call
 _NUMBERS = ("no", "one", "two", "three", "four")
 
 
@@ -92,9 +93,9 @@ class CaptionScene:
                              for s in range(MAX_OBJECTS)])
     self._geoms = np.array([[self.scene.geom_id(f"obj{s}_{shape}") for shape in SHAPES]
                             for s in range(MAX_OBJECTS)])
-    self._render_fn = jax.jit(jax.vmap(self._sample_and_render, in_axes=(0, None)), static_argnums=1)
+    self._render_fn = jax.jit(jax.vmap(self._sample_and_render, in_axes=(0, None)))
 
-  def _sample_and_render(self, rng: jax.Array, max_count: int) -> tuple[CaptionLayout, jax.Array]:
+  def _sample_and_render(self, rng: jax.Array, max_count: jax.Array) -> tuple[CaptionLayout, jax.Array]:
     """-> (layout, rgb uint8 [ncam, H, W, 3])."""
     keys = jax.random.split(rng, 7)
     count = jax.random.randint(keys[0], (), 1, max_count + 1)
@@ -138,8 +139,14 @@ class CaptionScene:
     rgb uint8 [N, ncam, H, W, 3])."""
     if not 1 <= max_count <= MAX_OBJECTS:
       raise ValueError(f"max_count must be in 1..{MAX_OBJECTS}, got {max_count}")
-    layouts, images = self._render_fn(jax.random.split(rng, num_scenes), max_count)
-    return jax.device_get(layouts), np.asarray(images)
+    # Fixed-size chunks (the last one padded with repeats): pretraining's scenes, its probe and its grounding
+    # check ask for different counts, and each count would otherwise compile the renderer again.
+    keys = jax.random.split(rng, num_scenes)
+    chunks = [jax.device_get(self._render_fn(keys[np.minimum(np.arange(start, start + RENDER_CHUNK), num_scenes - 1)],
+                                             np.int32(max_count)))
+              for start in range(0, num_scenes, RENDER_CHUNK)]
+    layouts, images = jax.tree.map(lambda *parts: np.concatenate(parts)[:num_scenes], *chunks)
+    return layouts, images
 
 
 def _name(layout: CaptionLayout, i: int, rng: np.random.Generator) -> str:

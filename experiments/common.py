@@ -132,7 +132,8 @@ class Scale:
         steps=self.pretrain_steps, warmup_steps=min(100, self.pretrain_steps // 10),
         checkpoint_every=max(1, min(1000, self.pretrain_steps)), batch_size=min(64, self.pretrain_scenes),
         probe_scenes=max(30, min(3000, self.pretrain_scenes)))
-    if objective == "clip" and max(config.clip_config().image_depth, config.clip_config().text_depth) > 4:
+    clip = config.clip_config()
+    if objective == "clip" and max(clip.image_depth, clip.text_depth) > 4:
       config = dataclasses.replace(config, learning_rate=DEEP_CLIP_LEARNING_RATE)
     return config
 

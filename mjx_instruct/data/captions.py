@@ -145,8 +145,7 @@ class CaptionScene:
     chunks = [jax.device_get(self._render_fn(keys[np.minimum(np.arange(start, start + RENDER_CHUNK), num_scenes - 1)],
                                              np.int32(max_count)))
               for start in range(0, num_scenes, RENDER_CHUNK)]
-    layouts, images = jax.tree.map(lambda *parts: np.concatenate(parts)[:num_scenes], *chunks)
-    return layouts, images
+    return jax.tree.map(lambda *parts: np.concatenate(parts)[:num_scenes], *chunks)
 
 
 def _name(layout: CaptionLayout, i: int, rng: np.random.Generator) -> str:

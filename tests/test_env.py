@@ -10,6 +10,7 @@ import pytest
 from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.tasks import registry
 
+pytestmark = pytest.mark.xdist_group("env")  # the tests share rendered_env's compiled reset and step
 SIZE = 32
 
 
@@ -82,6 +83,44 @@ def test_nan_action_ends_episode_as_failure_without_motion():
   assert not bool(again.info["success"][0])
 
 
+def test_auto_reset_restarts_finished_episodes_in_the_same_step():
+  env = env_lib.make("reach_target", render=False)
+  batch = env_lib.BatchedEnv(env, 4, auto_reset=True)
+  reset, step = jax.jit(batch.reset), jax.jit(batch.step)
+  state = reset(jax.random.PRNGKey(0))
+  hold = state.obs["gripper_pose"]
+  actions = jnp.concatenate([hold, jnp.ones((4, 1))], axis=1)
+  # env 0 succeeds (the expert's move), env 1 fails (a NaN action ends it), envs 2 and 3 hold still.
+  actions = actions.at[0].set(state.info["expert_actions"][0, 0]).at[1, 0].set(jnp.nan)
+  new = step(state, actions)
+  np.testing.assert_array_equal(np.asarray(new.done), [True, True, False, False])
+  np.testing.assert_array_equal(np.asarray(new.reward), [1.0, 0.0, 0.0, 0.0])  # the finished steps' rewards
+  np.testing.assert_array_equal(np.asarray(new.info["step"]), [0, 0, 1, 1])    # 0, 1: new episodes
+  assert not np.any(np.asarray(new.info["success"][:2])) and not np.any(np.asarray(new.info["invalid_action"]))
+  np.testing.assert_array_equal(np.asarray(new.info["episode"].variation), np.arange(4))  # variations kept
+  targets = np.asarray(new.info["episode"].task.target)
+  assert np.all(np.linalg.norm(targets[:2] - np.asarray(state.info["episode"].task.target[:2]), axis=1) > 1e-3)
+  np.testing.assert_array_equal(targets[2:], np.asarray(state.info["episode"].task.target[2:]))
+  # The new episodes run: the expert's move for the new layout succeeds in env 0 on the next step.
+  again = step(new, actions.at[0].set(new.info["expert_actions"][0, 0]).at[1, 0].set(0.3))
+  assert bool(again.done[0]) and float(again.reward[0]) == 1.0 and int(again.info["step"][1]) == 1
+  assert not bool(again.done[1]) and not bool(again.done[2])
+  # Same key, same episodes; a state from a plain reset is refused with the fix.
+  np.testing.assert_array_equal(np.asarray(step(reset(jax.random.PRNGKey(0)), actions).info["episode"].task.target),
+                                targets)
+  with pytest.raises(ValueError, match="auto_reset BatchedEnv's reset"):
+    batch.step(env_lib.BatchedEnv(env, 4).reset(jax.random.PRNGKey(0)), actions)
+
+
+def test_playground_model_properties():
+  env, _, reset, _ = rendered_env()
+  assert env.mj_model.nbody == env.mjx_model.nbody and env.unwrapped is env
+  assert env.sim_dt == 0.005 and env.dt == pytest.approx(env.n_substeps * 0.005)
+  state = reset(jax.random.PRNGKey(0))
+  assert env.observation_size == jax.tree_util.tree_map(lambda x: x.shape[1:], state.obs)
+  assert env.observation_size["rgb"]["wrist"] == (SIZE, SIZE, 3) and env.observation_size["proprio"] == (4,)
+
+
 def test_unreachable_target_is_recorded_not_raised():
   _, _, reset, step = rendered_env()
   state = reset(jax.random.PRNGKey(0))
@@ -99,11 +138,12 @@ def test_bad_inputs_give_clear_errors():
     env.reset(jax.random.PRNGKey(0), 20)
   with pytest.raises(ValueError, match="variations 0..19"):
     batch.reset(jax.random.PRNGKey(0), np.full(8, 25))
-  state = env.reset(jax.random.PRNGKey(0), 3)
+  # Shapes are checked before anything runs, so abstract states (no eager MJX) suffice.
+  state = jax.eval_shape(lambda key: env.reset(key, 3), jax.random.PRNGKey(0))
   with pytest.raises(ValueError, match=r"action must have shape \(8,\)"):
     env.step(state, jnp.zeros(7))
   with pytest.raises(ValueError, match=r"actions must have shape \(8, 8\)"):
-    batch.step(jax.vmap(lambda _: state)(jnp.arange(8)), jnp.zeros((8, 7)))
+    batch.step(jax.eval_shape(batch.reset, jax.random.PRNGKey(0)), jnp.zeros((8, 7)))
   with pytest.raises(TypeError, match="unknown env option"):
     env_lib.make("reach_target", image_sise=64)
 

@@ -5,7 +5,9 @@
     state = env.step(state, action)        # one macro step; action (8,) = xyz, quat (w,x,y,z), gripper open
 
 `reset` and `step` are pure, jit- and vmap-able. `BatchedEnv` runs N episodes in parallel,
-balanced over the task's variations. Observations: RGB per camera (uint8 H x W x 3), optional
+balanced over the task's variations (`auto_reset=True` restarts each finished episode in the same
+step, as Brax's training wrappers do). Playground's model properties are there too: `mj_model`,
+`mjx_model`, `dt` (one macro step), `sim_dt`, `n_substeps`, `observation_size`. Observations: RGB per camera (uint8 H x W x 3), optional
 depth, proprio (4,) = [gripper open, left finger, right finger, time] as in InstructRL, and the
 gripper pose (7,). Reward is sparse success; `done` on success, time limit or a failed
 (non-finite) action. Once done, `step` leaves the state unchanged, so episodes can run in a
@@ -13,6 +15,7 @@ fixed-length `lax.scan`.
 """
 
 import dataclasses
+import functools
 from typing import Any, Sequence
 
 import jax
@@ -80,6 +83,39 @@ class TaskEnv:
   @property
   def action_size(self) -> int:
     return ACTION_SIZE
+
+  @property
+  def mj_model(self):
+    """The MuJoCo model of the task's scene (fixtures at their default placements)."""
+    return self.scene.mj_model
+
+  @property
+  def mjx_model(self) -> mjx.Model:
+    return self.scene.mjx_model
+
+  @property
+  def sim_dt(self) -> float:
+    return float(self.scene.mj_model.opt.timestep)
+
+  @property
+  def n_substeps(self) -> int:
+    """Physics substeps in one macro step."""
+    return self.config.controller.substeps
+
+  @property
+  def dt(self) -> float:
+    """Simulated seconds of one macro step (one `step`)."""
+    return self.n_substeps * self.sim_dt
+
+  @functools.cached_property
+  def observation_size(self) -> dict:
+    """The shape of every observation, as a pytree like `obs` (Playground's convention for dict observations)."""
+    abstract = jax.eval_shape(self.reset, jax.random.PRNGKey(0))
+    return jax.tree_util.tree_map(lambda x: x.shape, abstract.obs)
+
+  @property
+  def unwrapped(self) -> "TaskEnv":
+    return self
 
   def instructions(self, variation: int) -> tuple[str, ...]:
     """The paraphrases of `variation` in this env's instruction style."""
@@ -198,12 +234,19 @@ class TaskEnv:
 
 
 class BatchedEnv:
-  """N parallel episodes of one task, variations balanced (episode i gets variation i mod V)."""
+  """N parallel episodes of one task, variations balanced (episode i gets variation i mod V).
 
-  def __init__(self, env: TaskEnv, num_envs: int):
+  With `auto_reset`, `step` starts a new episode in every env whose episode ends in that step, as Brax's
+  auto-reset wrapper does: the returned state is the new episode's (its obs, data and info), except
+  `done`, `reward` and `metrics`, which are the finished episode's last step. So `reward` 1 with `done`
+  means success. The new episode keeps the env's variation and draws a fresh layout and paraphrase
+  from a key carried in `info["reset_rng"]`; the next `step` runs it.
+  """
+
+  def __init__(self, env: TaskEnv, num_envs: int, auto_reset: bool = False):
     if num_envs < 1:
       raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-    self.env, self.num_envs = env, num_envs
+    self.env, self.num_envs, self.auto_reset = env, num_envs, auto_reset
 
   def reset(self, rng: jax.Array, variations: jax.Array | Sequence[int] | None = None) -> State:
     if variations is None:
@@ -218,13 +261,37 @@ class BatchedEnv:
     bad = concrete[(concrete < 0) | (concrete >= self.env.variation_count)]
     if len(bad):
       raise ValueError(f"task {self.env.name!r} has variations 0..{self.env.variation_count - 1}, got {bad.tolist()}")
-    return jax.vmap(self.env.reset)(jax.random.split(rng, self.num_envs), variations)
+    if not self.auto_reset:
+      return jax.vmap(self.env.reset)(jax.random.split(rng, self.num_envs), variations)
+    rng, later = jax.random.split(rng)
+    return self._reset_carrying_keys(jax.random.split(rng, self.num_envs), jax.random.split(later, self.num_envs),
+                                     variations)
+
+  def _reset_carrying_keys(self, keys: jax.Array, later: jax.Array, variations: jax.Array) -> State:
+    state = jax.vmap(self.env.reset)(keys, variations)
+    return state.replace(info=dict(state.info, reset_rng=later))
 
   def step(self, state: State, actions: jax.Array) -> State:
     actions = jnp.asarray(actions)
     if actions.shape != (self.num_envs, ACTION_SIZE):
       raise ValueError(f"actions must have shape ({self.num_envs}, {ACTION_SIZE}), got {actions.shape}")
-    return jax.vmap(self.env.step)(state, actions)
+    if not self.auto_reset:
+      return jax.vmap(self.env.step)(state, actions)
+    if "reset_rng" not in state.info:
+      raise ValueError("this state was not made by an auto_reset BatchedEnv's reset; start from its reset")
+    # A state returned done is already the next episode's start (see the class docstring).
+    new = jax.vmap(self.env.step)(state.replace(done=jnp.zeros_like(state.done)), actions)
+
+    def restart(new: State) -> State:
+      keys = jax.vmap(jax.random.split)(new.info["reset_rng"])
+      fresh = self._reset_carrying_keys(keys[:, 0], keys[:, 1], new.info["episode"].variation)
+      ended = new.done
+      merged = jax.tree_util.tree_map(
+          lambda f, n: jnp.where(ended.reshape(ended.shape + (1,) * (n.ndim - 1)), f, n), fresh, new)
+      return merged.replace(done=new.done, reward=new.reward, metrics=new.metrics)
+
+    # Resets (a render of every env) run only in steps where some episode ended.
+    return jax.lax.cond(jnp.any(new.done), restart, lambda new: new, new)
 
 
 def make(task: str, **config: Any) -> TaskEnv:

@@ -8,6 +8,7 @@ process initialised jax with one.
 
 import json
 import os
+import socket
 import subprocess
 import sys
 import textwrap
@@ -229,6 +230,62 @@ def test_eight_devices_match_one_and_restore_across_device_counts(uninterrupted,
   assert result.returncode == 0, result.stderr[-3000:]
   restored = np.load(tmp_path / "restored8.npy")
   np.testing.assert_array_equal(restored, np.concatenate([np.ravel(x) for x in _params(uninterrupted.state)]))
+
+
+def test_two_hosts_train_like_one(uninterrupted, tmp_path):
+  """Two processes joined by jax.distributed (one CPU device each, as two hosts would be) train to the
+  parameters of the one-device run, into one run dir whose checkpoints and logs a later run resumes."""
+  with socket.socket() as s:
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+  run_dir = tmp_path / "two_hosts"
+  body = textwrap.dedent(f"""
+    assert parallel.maybe_initialize_distributed() and jax.process_count() == 2 and len(jax.local_devices()) == 1
+    result = trainer.train(t._config(), {str(run_dir)!r}, t._demos(), progress=False, log=lambda *a: None)
+    np.save({str(tmp_path)!r} + f"/params{{jax.process_index()}}.npy",
+            np.concatenate([np.ravel(x) for x in t._params(result.state)]))
+  """)
+  script = _PRELUDE.format(tests=os.path.dirname(__file__)) + body
+  procs, logs = [], [tmp_path / f"process{rank}.log" for rank in range(2)]
+  for rank in range(2):  # output to files: a full pipe would stall one process and time out the other's collectives
+    env = dict(os.environ, JAX_COORDINATOR_ADDRESS=f"127.0.0.1:{port}", JAX_NUM_PROCESSES="2",
+               JAX_PROCESS_ID=str(rank))
+    with open(logs[rank], "w") as out:
+      procs.append(subprocess.Popen([sys.executable, "-c", script], env=env, stdout=out, stderr=subprocess.STDOUT))
+  for p in procs:
+    p.wait(timeout=300)
+  for rank, p in enumerate(procs):
+    assert p.returncode == 0, f"process {rank}: " + logs[rank].read_text()[-3000:]
+  # Process 0 alone writes the logs: one row per step and kind, with the one-device run's losses.
+  raw = [json.loads(line) for line in open(run_dir / "metrics.jsonl")]
+  single = metrics_log.read_jsonl(os.path.join(uninterrupted.run_dir, "metrics.jsonl"))
+  assert [(m["step"], m["kind"]) for m in raw] == [(m["step"], m["kind"]) for m in single]
+  for mine, theirs in zip(raw, single):
+    for key in ("loss", "val_loss"):
+      if key in mine:
+        np.testing.assert_allclose(mine[key], theirs[key], rtol=1e-4)
+  # Both hosts hold the same parameters, those of one device up to summation order: Adam scales each
+  # update to about the learning rate (5e-4), so order noise in a near-zero gradient moves that parameter
+  # by up to that much a step; 12 steps moved none by more than 5e-5.
+  expected = np.concatenate([np.ravel(x) for x in _params(uninterrupted.state)])
+  hosts = [np.load(tmp_path / f"params{rank}.npy") for rank in range(2)]
+  np.testing.assert_array_equal(hosts[0], hosts[1])
+  np.testing.assert_allclose(hosts[0], expected, rtol=1e-4, atol=2e-4)
+  restored = trainer.train(_config(), str(run_dir), _demos(), progress=False, log=lambda *a: None)
+  assert restored.step == 12
+  np.testing.assert_array_equal(np.concatenate([np.ravel(x) for x in _params(restored.state)]), hosts[0])
+
+
+def test_a_coordinator_without_process_counts_is_refused_with_the_variables_to_set():
+  """Outside a scheduler jax detects, the coordinator's address alone cannot start multi-host JAX."""
+  env = {k: v for k, v in os.environ.items() if k not in ("JAX_NUM_PROCESSES", "JAX_PROCESS_ID")}
+  for extra, message in [({}, "set JAX_NUM_PROCESSES (all processes) and JAX_PROCESS_ID"),
+                         ({"JAX_NUM_PROCESSES": "two"}, "JAX_NUM_PROCESSES='two' is not an integer")]:
+    result = subprocess.run([sys.executable, "-c", "import mjx_instruct\nfrom mjx_instruct.train import parallel\n"
+                             "parallel.maybe_initialize_distributed()"],
+                            env=dict(env, JAX_COORDINATOR_ADDRESS="127.0.0.1:1", **extra), capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode != 0 and message in result.stderr, result.stderr[-2000:]
 
 
 def test_bad_inputs_give_clear_errors(tmp_path):

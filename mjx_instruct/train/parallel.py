@@ -6,9 +6,10 @@ batch, so XLA's partitioner inserts the cross-device gradient all-reduce itself:
 the same numbers (up to float summation order) on 1 device or 8 hosts x 8 GPUs.
 
 Multi-host: call `maybe_initialize_distributed()` before anything touches devices. It runs
-`jax.distributed.initialize()` when the environment names a coordinator (JAX_COORDINATOR_ADDRESS, or
-MJX_INSTRUCT_DISTRIBUTED=1 on clusters whose scheduler jax auto-detects, e.g. SLURM). Every process
-then builds the same global batch indices and feeds only its own rows (`global_batch_array`).
+`jax.distributed.initialize()` when the environment names a coordinator: JAX_COORDINATOR_ADDRESS
+(host:port of process 0) with JAX_NUM_PROCESSES and JAX_PROCESS_ID on every process, or
+MJX_INSTRUCT_DISTRIBUTED=1 on clusters whose scheduler jax auto-detects (SLURM, Open MPI, ...). Every
+process then builds the same global batch indices and feeds only its own rows (`global_batch_array`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,21 @@ def maybe_initialize_distributed() -> bool:
     return False
   if jax.distributed.is_initialized():
     return True
-  jax.distributed.initialize()
+  counts = {}
+  for name, arg in (("JAX_NUM_PROCESSES", "num_processes"), ("JAX_PROCESS_ID", "process_id")):
+    if (value := os.environ.get(name)) is not None:
+      try:
+        counts[arg] = int(value)
+      except ValueError:
+        raise ValueError(f"{name}={value!r} is not an integer") from None
+  try:
+    jax.distributed.initialize(**counts)
+  except ValueError as e:
+    if "must be defined" not in str(e):
+      raise
+    raise ValueError(f"multi-host JAX could not start ({e}): outside a scheduler that jax detects, set "
+                     "JAX_NUM_PROCESSES (all processes) and JAX_PROCESS_ID (0, 1, ...) beside "
+                     "JAX_COORDINATOR_ADDRESS on every process") from None
   return True
 
 

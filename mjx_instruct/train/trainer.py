@@ -87,7 +87,8 @@ class TrainResult:
 
 
 def check_run_dir(config: config_lib.TrainConfig, run_dir: str) -> None:
-  """Writes config.json for a new run; refuses (ValueError, nothing touched) a run dir whose config differs."""
+  """Writes config.json for a new run (process 0 of a multi-host run); refuses (ValueError, nothing touched) a
+  run dir whose config differs."""
   path = os.path.join(run_dir, CONFIG_FILE)
   if os.path.exists(path):
     with open(path) as f:
@@ -100,7 +101,9 @@ def check_run_dir(config: config_lib.TrainConfig, run_dir: str) -> None:
   if os.path.isdir(ckpt.checkpoint_dir(run_dir)) and os.listdir(ckpt.checkpoint_dir(run_dir)):
     raise ValueError(f"run dir {run_dir!r} has checkpoints but no {CONFIG_FILE}; refusing to guess its config")
   os.makedirs(run_dir, exist_ok=True)
-  tmp = path + ".tmp"
+  if jax.process_index() != 0:  # multi-host: every process runs the same command; one writes it down
+    return
+  tmp = f"{path}.tmp{os.getpid()}"
   with open(tmp, "w") as f:
     f.write(config_lib.to_json(config))
   os.replace(tmp, path)

@@ -8,6 +8,7 @@ rollout (a noisy expert with eps 0 / 1), and the policy test compiles one more.
 
 import json
 import os
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -21,6 +22,7 @@ from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.train import config as config_lib
 from mjx_instruct.train import data_source, trainer
 from mjx_instruct.train.model import BCModel
+import multihost
 
 pytestmark = pytest.mark.xdist_group("eval")
 
@@ -60,6 +62,24 @@ def test_evaluation_is_deterministic_for_a_seed(scripted):
   a, b = evaluator.run(jnp.float32(0.5)), evaluator.run(jnp.float32(0.5))
   for key in ("success", "length", "paraphrase"):
     np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_two_hosts_evaluate_like_one(scripted, tmp_path):
+  """`mjx-instruct eval` as two jax.distributed processes (one CPU device each): the episodes split over
+  the hosts score as on one device, and process 0 alone writes the results."""
+  evaluator, _ = scripted
+  out = tmp_path / "eval"
+  outputs = multihost.run_as_hosts(
+      [sys.executable, "-m", "mjx_instruct.cli", "eval", "--agents", "expert,random", "--tasks", TASK,
+       "--episodes", "24", "--batch", "16", "--seed", "3", "--out", str(out)], tmp_path)
+  assert all("devices: 2 x cpu" in text for text in outputs)
+  results = json.load(open(out / "results.json"))
+  assert len(results["meta"]["devices"]) == 2
+  for name, eps in (("expert", ev.EXPERT_EPS), ("random", ev.RANDOM_EPS)):
+    one = report.task_summary(TASK, evaluator.run(jnp.float32(eps)), None)
+    two = results["results"][name][TASK]
+    for key in ("success", "mean_length", "per_variation"):
+      assert two[key] == json.loads(json.dumps(one[key])), (name, key)
 
 
 def test_instruction_table_covers_every_paraphrase(scripted):

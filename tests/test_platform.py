@@ -1,5 +1,8 @@
 """Process-wide JAX settings made by `import mjx_instruct` (see mjx_instruct/_platform.py)."""
 
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -43,3 +46,15 @@ def test_compilation_cache_defaults_but_defers_to_jax_settings(restore_cache_con
   assert _platform.enable_compilation_cache(str(tmp_path / "b")) == ""
   monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
   assert _platform.user_cache_dir() == str(tmp_path / "mjx_instruct")
+
+
+def test_importing_the_package_leaves_the_backend_unstarted():
+  """Multi-host runs call jax.distributed.initialize after importing us, which jax allows only while no
+  backend has started: no module may make arrays at import time."""
+  script = ("import importlib, pkgutil, mjx_instruct\n"
+            "from jax._src import xla_bridge\n"
+            "for m in pkgutil.walk_packages(mjx_instruct.__path__, 'mjx_instruct.'):\n"
+            "  importlib.import_module(m.name)\n"
+            "  assert not xla_bridge.backends_are_initialized(), f'importing {m.name} started the backend'\n")
+  result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+  assert result.returncode == 0, result.stderr[-2000:]

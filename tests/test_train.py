@@ -8,7 +8,6 @@ process initialised jax with one.
 
 import json
 import os
-import socket
 import subprocess
 import sys
 import textwrap
@@ -22,6 +21,7 @@ from mjx_instruct.data import loader as loader_lib
 from mjx_instruct.train import checkpoint as ckpt
 from mjx_instruct.train import config as config_lib
 from mjx_instruct.train import data_source, metrics_log, trainer
+import multihost
 
 pytestmark = pytest.mark.xdist_group("train")
 
@@ -235,9 +235,6 @@ def test_eight_devices_match_one_and_restore_across_device_counts(uninterrupted,
 def test_two_hosts_train_like_one(uninterrupted, tmp_path):
   """Two processes joined by jax.distributed (one CPU device each, as two hosts would be) train to the
   parameters of the one-device run, into one run dir whose checkpoints and logs a later run resumes."""
-  with socket.socket() as s:
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
   run_dir = tmp_path / "two_hosts"
   body = textwrap.dedent(f"""
     assert parallel.maybe_initialize_distributed() and jax.process_count() == 2 and len(jax.local_devices()) == 1
@@ -245,17 +242,7 @@ def test_two_hosts_train_like_one(uninterrupted, tmp_path):
     np.save({str(tmp_path)!r} + f"/params{{jax.process_index()}}.npy",
             np.concatenate([np.ravel(x) for x in t._params(result.state)]))
   """)
-  script = _PRELUDE.format(tests=os.path.dirname(__file__)) + body
-  procs, logs = [], [tmp_path / f"process{rank}.log" for rank in range(2)]
-  for rank in range(2):  # output to files: a full pipe would stall one process and time out the other's collectives
-    env = dict(os.environ, JAX_COORDINATOR_ADDRESS=f"127.0.0.1:{port}", JAX_NUM_PROCESSES="2",
-               JAX_PROCESS_ID=str(rank))
-    with open(logs[rank], "w") as out:
-      procs.append(subprocess.Popen([sys.executable, "-c", script], env=env, stdout=out, stderr=subprocess.STDOUT))
-  for p in procs:
-    p.wait(timeout=300)
-  for rank, p in enumerate(procs):
-    assert p.returncode == 0, f"process {rank}: " + logs[rank].read_text()[-3000:]
+  multihost.run_as_hosts([sys.executable, "-c", _PRELUDE.format(tests=os.path.dirname(__file__)) + body], tmp_path)
   # Process 0 alone writes the logs: one row per step and kind, with the one-device run's losses.
   raw = [json.loads(line) for line in open(run_dir / "metrics.jsonl")]
   single = metrics_log.read_jsonl(os.path.join(uninterrupted.run_dir, "metrics.jsonl"))

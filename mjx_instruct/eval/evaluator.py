@@ -169,7 +169,7 @@ class EvalConfig:
 def make_rollout(env: env_lib.TaskEnv, agent: Agent, num_envs: int, tokens: np.ndarray, padding: np.ndarray,
                  mesh: Mesh, record: int = 0):
   """jit(params, rng, variations [N]) -> (results {success, length, variation, paraphrase, invalid} [N],
-  frames uint8 [T+1, record, K, H, W, 3] or None). Shards the episode axis over the mesh."""
+  frames uint8 [T+1, record, K, H, W, 3] or None). Shards the episodes over the mesh; results replicated."""
   parallel.check_divisible(num_envs, mesh, "eval batch")
   batch_env = env_lib.BatchedEnv(env, num_envs)
   table_tokens, table_padding = jnp.asarray(tokens), jnp.asarray(padding)
@@ -198,8 +198,10 @@ def make_rollout(env: env_lib.TaskEnv, agent: Agent, num_envs: int, tokens: np.n
     return results, frames
 
   sharded, replicated = parallel.batch_sharding(mesh), parallel.replicated(mesh)
+  # Results come back replicated (a few numbers per episode), so every host of a multi-host mesh
+  # can read all of them.
   return jax.jit(rollout, in_shardings=(replicated, replicated, sharded),
-                 out_shardings=(sharded, replicated if record else None))
+                 out_shardings=(replicated, replicated if record else None))
 
 
 def task_seed(seed: int, task: str) -> jax.Array:
@@ -230,9 +232,11 @@ class TaskEvaluator:
   def _key(self, chunk: int) -> jax.Array:
     return jax.random.fold_in(task_seed(self.config.seed, self.env.name), chunk)
 
-  def _variations(self, chunk: int) -> np.ndarray:
+  def _variations(self, chunk: int) -> jax.Array:
     ids = np.arange(chunk * self.batch, (chunk + 1) * self.batch)
-    return (ids % self.env.variation_count).astype(np.int32)
+    variations = (ids % self.env.variation_count).astype(np.int32)
+    # Built from the host copy every process has, so a multi-host mesh gets one global array.
+    return jax.make_array_from_callback(variations.shape, parallel.batch_sharding(self.mesh), lambda i: variations[i])
 
   def run_chunk(self, params, chunk: int) -> tuple[dict, np.ndarray | None]:
     """One chunk of `batch` episodes (episode ids chunk*batch ...): host results and frames (or None)."""

@@ -102,10 +102,12 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
   (about a minute per task) costs far more than running, so `compile_workers` threads compile the
   next tasks' rollouts while the current one runs; tasks still run, and report, in order.
   task_done(task, {agent name: summary}) is called as each task finishes (to save progress); what it
-  raises ends the evaluation once the compiles in flight finish."""
+  raises ends the evaluation once the compiles in flight finish. On a multi-host mesh every process
+  runs this and gets the whole report; process 0 alone writes out_dir."""
   if compile_workers < 1:
     raise ValueError(f"compile_workers must be >= 1, got {compile_workers}")
   mesh = mesh or parallel.make_mesh()
+  writer = jax.process_index() == 0
   if out_dir:
     for name in ("results.json", "results.md"):
       if os.path.exists(os.path.join(out_dir, name)):
@@ -132,12 +134,12 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
       evaluators = ahead.popleft().result()
       if i + compile_workers < len(tasks):
         ahead.append(pool.submit(compile_task, tasks[i + compile_workers]))
-      summaries = _run_task(task, specs, evaluators, manifest, out_dir, log)
+      summaries = _run_task(task, specs, evaluators, manifest, out_dir if writer else None, log)
       for name, summary in summaries.items():
         report[name][task] = summary
       if task_done:
         task_done(task, summaries)
-  if out_dir:
+  if out_dir and writer:
     report_lib.write_report(out_dir, report, run_meta(config, mesh, meta))
   return report
 

@@ -12,6 +12,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 from mujoco import mjx
 
@@ -19,7 +20,7 @@ from mjx_instruct.sim import ik, robot, transforms
 from mjx_instruct.sim.scene import ROBOT_BASE, Scene
 
 ACTION_SIZE = 8  # [x, y, z, qw, qx, qy, qz, gripper_open]
-GRASP_REGION_HALF = jnp.array([0.03, 0.045, 0.035])  # hand-frame box between the finger pads
+GRASP_REGION_HALF = np.array([0.03, 0.045, 0.035], np.float32)  # hand-frame box between the finger pads
 GRASP_REGION_CENTER_Z = 0.09                          # metres along the hand's approach axis
 FINGER_BLOCKED = 0.002                                # a finger stopped this far open holds something
 

@@ -11,6 +11,8 @@ the part and off when it opens, the MJX analogue of RLBench attaching grasped ob
 """
 
 import dataclasses
+
+import jax
 import mujoco
 import numpy as np
 from mujoco import mjx
@@ -180,4 +182,6 @@ def build_scene(objects: SceneObjects = SceneObjects(worldbody="")) -> Scene:
   home_qpos = mj_model.qpos0.copy()
   home_qpos[ids.arm_qpos] = robot.HOME_QPOS
   home_qpos[ids.finger_qpos] = robot.FINGER_MAX
-  return Scene(mj_model=mj_model, mjx_model=mjx.put_model(mj_model), ids=ids, xml=xml, home_qpos=home_qpos)
+  # On this process's own device: MJX's default, jax.devices()[0], belongs to process 0 of a multi-host run.
+  mjx_model = mjx.put_model(mj_model, device=jax.local_devices()[0])
+  return Scene(mj_model=mj_model, mjx_model=mjx_model, ids=ids, xml=xml, home_qpos=home_qpos)

@@ -143,7 +143,7 @@ class TaskEnv:
     episode = self.task.sample(rng_layout, variation, init)
     mx = self._episode_model(episode)
     ids = self.scene.ids
-    d = mjx.make_data(mx)
+    d = mjx.make_data(mx, device=jax.local_devices()[0])  # see scene.build_scene
     ctrl = d.ctrl.at[ids.arm_ctrl].set(episode.qpos[ids.arm_qpos]).at[ids.finger_ctrl].set(
         episode.qpos[ids.finger_qpos])
     d = d.replace(qpos=episode.qpos, ctrl=ctrl)

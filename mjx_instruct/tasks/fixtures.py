@@ -1,6 +1,7 @@
 """Reusable task parts built from primitives: spring buttons, static markers."""
 
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_instruct.sim import transforms
 from mjx_instruct.sim.collision_groups import collision_attrs
@@ -9,8 +10,7 @@ from mjx_instruct.sim.scene import TABLE_Z
 BUTTON_PLATE_REST = 0.029    # plate top above the table (m)
 BUTTON_PRESS_DEPTH = 0.003   # RLBench counts a press past 3 mm
 BUTTON_TRAVEL = 0.007
-UNPRESSED_RGBA = jnp.array([1.0, 0.0, 0.0, 1.0])
-PRESSED_RGBA = jnp.array([0.0, 1.0, 0.0, 1.0])
+PRESSED_RGBA = np.array([0.0, 1.0, 0.0, 1.0], np.float32)
 FINGERTIP_BEYOND_TCP = 0.009  # finger pads reach this far past the TCP
 
 

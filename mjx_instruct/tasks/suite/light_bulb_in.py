@@ -44,7 +44,7 @@ PLACE_YAW = np.pi / 4      # hand yaw when seating; the clockwise twist ends at 
 TWIST = 2 * np.pi / 3
 MIN_TURN = np.pi / 3
 REGION_HALF = 0.01
-YELLOW = jnp.array([1.0, 1.0, 0.0])
+YELLOW = np.array([1.0, 1.0, 0.0], np.float32)
 _OBJECTS_ONLY = f'contype="0" conaffinity="{CONTYPE["object"]}"'
 
 

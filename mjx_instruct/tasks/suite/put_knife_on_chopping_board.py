@@ -17,7 +17,6 @@ board (extra contact bits, below), which keeps the contact pairs few.
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
@@ -42,12 +41,6 @@ LIFT = 0.15
 _SLOT_BIT = 16
 _SLOT_WALL = f'contype="{_SLOT_BIT}" conaffinity="0"'
 _BLADE = f'contype="0" conaffinity="{_SLOT_BIT | 1}"'
-
-# Release: pointing down, fingers closing along x. Grasp: the same turned +90 degrees about x,
-# so the hand points +y, level, and the knife hangs along the hand's x axis.
-RELEASE_QUAT = np.asarray(transforms.quat_mul(transforms.yaw_quat(np.pi / 2), TOP_DOWN))
-GRASP_QUAT = np.asarray(transforms.quat_mul(transforms.quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), np.pi / 2),
-                                            RELEASE_QUAT))
 
 
 def _box(size, pos, attrs, rgba="0 0 0 0", name="", mass=None):
@@ -130,7 +123,10 @@ class PutKnifeOnChoppingBoard(Task):
 
   def expert(self, episode):
     handle = episode.task.handle
-    grasp, release = jnp.asarray(GRASP_QUAT), jnp.asarray(RELEASE_QUAT)
+    # Release: pointing down, fingers closing along x. Grasp: the same turned +90 degrees about x,
+    # so the hand points +y, level, and the knife hangs along the hand's x axis.
+    release = transforms.quat_mul(transforms.yaw_quat(jnp.pi / 2), jnp.asarray(TOP_DOWN))
+    grasp = transforms.quat_mul(transforms.quat_from_axis_angle(jnp.array([1.0, 0.0, 0.0]), jnp.pi / 2), release)
     # Laid down, the knife runs along y with the handle at +y; its centre goes over the board's
     # centre with the blade's edge 1 cm above the board.
     place = jnp.array([BOARD_CENTER[0], BOARD_CENTER[1] + HANDLE[3],

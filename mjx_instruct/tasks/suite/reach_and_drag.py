@@ -86,10 +86,13 @@ HAND_POINTS = np.stack([GRASP_POINT, BEHIND, DRAG_END])
 
 
 def _stick_quat() -> np.ndarray:
-  """The stick's orientation in the task frame: local x along STICK_AXIS (yaw +90 degrees, then pitch up)."""
-  yaw = np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])
-  pitch = np.array([np.cos(-STICK_TILT / 2), 0.0, np.sin(-STICK_TILT / 2), 0.0])
-  return np.asarray(transforms.quat_mul(jnp.asarray(yaw, jnp.float32), jnp.asarray(pitch, jnp.float32)))
+  """The stick's orientation in the task frame: local x along STICK_AXIS (yaw +90 degrees, then pitch up).
+
+  The product (cy, 0, 0, sy) * (cp, 0, sp, 0) written out in numpy: jnp here would start JAX's backend
+  at import, which multi-host runs forbid before jax.distributed.initialize."""
+  cy, sy = np.float32(np.cos(np.pi / 4)), np.float32(np.sin(np.pi / 4))
+  cp, sp = np.float32(np.cos(-STICK_TILT / 2)), np.float32(np.sin(-STICK_TILT / 2))
+  return np.array([cy * cp, -(sy * sp), cy * sp, sy * cp], np.float32)
 
 
 STICK_QUAT = _stick_quat()

@@ -19,7 +19,6 @@ the gripper (an extra contact bit), which keeps the contact pairs few.
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 from mjx_instruct.sim import transforms
@@ -45,12 +44,6 @@ BOTTLE_BACK = 0.25           # bottle stands this far in front of (-y) the rack 
 _RACK_BIT = 16
 _RACK = f'contype="{_RACK_BIT}" conaffinity="0"'
 _BOTTLE = f'contype="{CONTYPE["object"]}" conaffinity="{CONAFFINITY["object"] | _RACK_BIT}"'
-
-# Down: pointing down with the hand's x axis along -y, which is where the bottle's axis
-# (base to neck) ends up. Level: the same turned -90 degrees about x, pointing -y with x up.
-DOWN_QUAT = np.asarray(transforms.quat_mul(transforms.yaw_quat(-np.pi / 2), TOP_DOWN))
-LEVEL_QUAT = np.asarray(transforms.quat_mul(transforms.quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), -np.pi / 2),
-                                            DOWN_QUAT))
 
 
 def _geom(kind, size, pos, attrs, rgba, name="", mass=None, group=None):
@@ -137,7 +130,10 @@ class StackWine(Task):
 
   def expert(self, episode):
     s = episode.task
-    level, down = jnp.asarray(LEVEL_QUAT), jnp.asarray(DOWN_QUAT)
+    # Down: pointing down with the hand's x axis along -y, which is where the bottle's axis
+    # (base to neck) ends up. Level: the same turned -90 degrees about x, pointing -y with x up.
+    down = transforms.quat_mul(transforms.yaw_quat(-jnp.pi / 2), jnp.asarray(TOP_DOWN))
+    level = transforms.quat_mul(transforms.quat_from_axis_angle(jnp.array([1.0, 0.0, 0.0]), -jnp.pi / 2), down)
     neck = s.bottle + jnp.array([0.0, 0.0, NECK_CENTER])
     # Lying in the hand, the bottle's base is NECK_CENTER ahead (+y) of the TCP; it starts 2 cm
     # in front of the slot, 3 mm above the rack floor.

@@ -119,9 +119,7 @@ def _outcomes(name):
     def body(state, t):
       moved = jax.vmap(env.step)(state, actions[:, t])
       # A plan shorter than the longest stops where it ends.
-      keep = t >= lengths
-      return jax.tree_util.tree_map(
-          lambda old, new: jnp.where(keep.reshape(keep.shape + (1,) * (new.ndim - 1)), old, new), state, moved), None
+      return env_lib.where_episodes(t >= lengths, state, moved), None
     return jax.lax.scan(body, state, jnp.arange(actions.shape[1]))[0]
 
   final = jax.jit(run)(states, padded, lengths)

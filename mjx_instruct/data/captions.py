@@ -127,7 +127,7 @@ class CaptionScene:
     geom_rgba = geom_rgba.at[self._geoms, 3].set(shown.astype(jnp.float32))
 
     mx = self.scene.mjx_model.replace(body_pos=body_pos, body_quat=body_quat)
-    d = mjx.camlight(mx, mjx.kinematics(mx, mjx.make_data(mx, device=jax.local_devices()[0]).replace(qpos=qpos)))
+    d = mjx.camlight(mx, mjx.kinematics(mx, mjx.make_data(mx).replace(qpos=qpos)))
     image, _ = self.renderer.render(d, geom_rgba)
     layout = CaptionLayout(count=count, shape=shape, colour=colour.astype(jnp.int32), position=position, yaw=yaw,
                            qpos=qpos, gripper_open=gripper_open, tcp=d.site_xpos[ids.tcp_site])

@@ -143,7 +143,7 @@ class TaskEnv:
     episode = self.task.sample(rng_layout, variation, init)
     mx = self._episode_model(episode)
     ids = self.scene.ids
-    d = mjx.make_data(mx, device=jax.local_devices()[0])  # see scene.build_scene
+    d = mjx.make_data(mx, device=jax.local_devices()[0])  # an eager reset too; see scene.build_scene
     ctrl = d.ctrl.at[ids.arm_ctrl].set(episode.qpos[ids.arm_qpos]).at[ids.finger_ctrl].set(
         episode.qpos[ids.finger_qpos])
     d = d.replace(qpos=episode.qpos, ctrl=ctrl)
@@ -285,13 +285,17 @@ class BatchedEnv:
     def restart(new: State) -> State:
       keys = jax.vmap(jax.random.split)(new.info["reset_rng"])
       fresh = self._reset_carrying_keys(keys[:, 0], keys[:, 1], new.info["episode"].variation)
-      ended = new.done
-      merged = jax.tree_util.tree_map(
-          lambda f, n: jnp.where(ended.reshape(ended.shape + (1,) * (n.ndim - 1)), f, n), fresh, new)
+      merged = where_episodes(new.done, fresh, new)
       return merged.replace(done=new.done, reward=new.reward, metrics=new.metrics)
 
     # Resets (a render of every env) run only in steps where some episode ended.
     return jax.lax.cond(jnp.any(new.done), restart, lambda new: new, new)
+
+
+def where_episodes(mask: jax.Array, if_true: State, if_false: State) -> State:
+  """Per episode of a batch: `if_true`'s state where mask [N] is set, else `if_false`'s."""
+  return jax.tree_util.tree_map(
+      lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (b.ndim - 1)), a, b), if_true, if_false)
 
 
 def make(task: str, **config: Any) -> TaskEnv:

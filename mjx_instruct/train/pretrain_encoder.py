@@ -252,6 +252,7 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
       params, opt_state, metrics = step_fn(params, opt_state, batch_at(data, config, step),
                                            jax.random.fold_in(rng, step))
       done = step + 1
+      host = None  # the step's metrics on the host, fetched once for the log and the checkpoint line
       if done % 50 == 0 or done == config.steps:
         host = {k: float(v) for k, v in jax.device_get(metrics).items()}
         check_step_metrics(config, host, done, out_dir)
@@ -262,8 +263,9 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
       if done % config.checkpoint_every == 0 or done == end or out_of_time:
         manager.save(done, args=ocp.args.StandardSave({"params": params, "opt_state": opt_state}))
         if not progress:
+          host = host or {k: float(v) for k, v in jax.device_get(metrics).items()}
           log(f"pretrain step {done}/{config.steps}: " + ", ".join(
-              f"{k} {float(v):.3f}" for k, v in jax.device_get(metrics).items() if k.endswith("loss")))
+              f"{k} {v:.3f}" for k, v in host.items() if k.endswith("loss")))
       if out_of_time:
         end = done
         break

@@ -3,7 +3,8 @@ InstructRL, one policy per (method, task, instruction style).
 
 The paper's second task is light_bulb_in, whose tuned templates it does not print; we use stack_blocks,
 whose templates it does (its Table 3). Like the paper, CLIP-RL gets no long-instruction row (CLIP's text
-tower takes 77 tokens). Instructions are tokenised to 128 tokens here (the paper: 77 short, 256 long).
+tower takes 77 tokens). A task's instructions are tokenised to the scale's text length where all of its
+styles fit, else to 128 tokens (push_buttons' long ones need 87; the paper: 77 short, 256 long).
 
     python -m experiments.e5_tuned_instructions --scale gpu --budget-minutes 10   # re-run until it exits 0
 """
@@ -11,6 +12,8 @@ tower takes 77 tokens). Instructions are tokenised to 128 tokens here (the paper
 import sys
 
 from experiments import common
+from mjx_instruct.data.tokenizer import Tokenizer
+from mjx_instruct.tasks import registry
 
 TASKS = ("push_buttons", "stack_blocks")
 STYLES = {"default": "Default", "tuned_short": "Tuned Short", "tuned_long": "Tuned Long"}
@@ -21,10 +24,9 @@ PAPER = {"BERT-RL": (41.3, 43.1, 46.1), "CLIP-RL": (45.4, 51.2, None), "Instruct
 
 def cells(scale, seeds):
   out = []
-  # The smoke scale's task (reach_target) has tuned templates of ours that fit the scale's text
-  # length, so its run shares the other experiments' compiled programs.
-  smoke = bool(scale.smoke_tasks)
   for task in scale.smoke_tasks[:1] or scale.only_tasks or TASKS:
+    # Where the scale's length fits, the cells share the other experiments' encoders and compiled programs.
+    text_length = None if _fits(task, scale.text_length) else TEXT_LENGTH
     for style, label in STYLES.items():
       for m in METHODS:
         if m == "CLIP-RL" and style == "tuned_long":
@@ -32,9 +34,16 @@ def cells(scale, seeds):
         out += [common.Cell(key=f"{m}-{task}-{style}-s{seed}", row=m, column=f"{task} {label}",
                             method=m, train_tasks=(task,), eval_tasks=(task,), seed=seed,
                             demos=common.Demos(tasks=(task,), instructions=style,
-                                               text_length=None if smoke else TEXT_LENGTH))
+                                               text_length=text_length))
                 for seed in seeds]
   return out
+
+
+def _fits(task, length):
+  env_task = registry.make_task(task)
+  texts = [t for style in STYLES for v in range(env_task.variation_count)
+           for t in env_task.instructions_in_style(v, style)]
+  return Tokenizer(length=length).token_counts(texts).max() <= length
 
 
 EXPERIMENT = common.Experiment(

@@ -182,6 +182,14 @@ def test_only_successful_episodes_are_kept(tmp_path):
     demos.generate(broken, tmp_path / "broken", rollout_factory=broken_factory)
 
 
+def test_instructions_longer_than_the_token_length_are_refused_before_anything_is_written(tmp_path):
+  config = demos.DemoConfig(tasks=("push_buttons",), per_task=2, image_size=SIZE, batch=BATCH, token_length=12)
+  with pytest.raises(ValueError, match=r"push_buttons's 'default' instructions need up to 20 tokens, more than the "
+                                       r"token length 12 \(e\.g\. .*\); set the dataset's token_length to at least 20"):
+    demos.generate(config, tmp_path / "short")
+  assert not (tmp_path / "short").exists()
+
+
 def test_corruption_is_detected_naming_the_file(datasets, tmp_path):
   copy = tmp_path / "copy"
   shutil.copytree(datasets["straight"], copy)

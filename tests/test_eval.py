@@ -45,6 +45,13 @@ def scripted():
   return ev.TaskEvaluator(env, ev.scripted_agent(), jnp.float32(0.0), config, Tokenizer(length=16)), env
 
 
+def test_a_policy_whose_text_length_cuts_instructions_short_is_refused():
+  env = env_lib.make("push_buttons", render=False)
+  reader = ev.scripted_agent()._replace(reads_instructions=True)  # stands in for a policy; refused before compiling
+  with pytest.raises(ValueError, match=r"push_buttons's instructions need up to 20 tokens.*encoder.text_length"):
+    ev.TaskEvaluator(env, reader, jnp.float32(0.0), ev.EvalConfig(episodes=4, batch=4), Tokenizer(length=16))
+
+
 def test_expert_succeeds_and_random_fails(scripted):
   evaluator, env = scripted
   expert = evaluator.run(jnp.float32(ev.EXPERT_EPS))

@@ -5,10 +5,9 @@ import pytest
 from mjx_instruct.data import demos
 from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.tasks import registry
-from mjx_instruct.tasks.base import TUNED_INSTRUCTION_TASKS
 
 
-@pytest.mark.parametrize("name", TUNED_INSTRUCTION_TASKS)
+@pytest.mark.parametrize("name", registry.tasks_with_tuned_instructions())
 def test_tuned_instructions_are_longer_and_name_every_step(name):
   task = registry.make_task(name)
   for v in range(task.variation_count):

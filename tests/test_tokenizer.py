@@ -68,3 +68,15 @@ def test_user_vocab_path(tmp_path):
   ids, padding_mask = tok.Tokenizer(vocab_path=vocab, length=5)("red blocks green")
   np.testing.assert_array_equal(ids[0], [5, 6, 7, 1, 0])
   np.testing.assert_array_equal(padding_mask[0], [0, 0, 0, 0, 1])
+
+
+def test_token_counts_are_untruncated_and_require_fit_names_the_setting(tokenizer):
+  texts = ["push the red button", "push the red button, then push the blue button, then the green one, then the last one"]
+  full = tok.Tokenizer(length=tok.MAX_LENGTH)
+  np.testing.assert_array_equal(tokenizer.token_counts(texts), (1 - full(texts)[1]).sum(axis=1))
+  assert tokenizer.token_counts(texts)[1] > 16
+  np.testing.assert_array_equal(tok.Tokenizer(length=8, add_special_tokens=True).token_counts(texts[:1]), [6])
+  tokenizer.require_fit(texts[:1], "short texts", "LENGTH")
+  with pytest.raises(ValueError, match=r"the colours need up to 20 tokens, more than the token length 16 \(e\.g\. "
+                                       r"'push the red button, then.*set the_knob to at least 20"):
+    tokenizer.require_fit(texts, "the colours", "the_knob")

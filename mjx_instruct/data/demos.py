@@ -240,6 +240,7 @@ def _instruction_table(env: env_lib.TaskEnv, style: str) -> list[list[str]]:
   return [list(env.task.instructions_in_style(v, style)) for v in range(env.variation_count)]
 
 
+
 @dataclasses.dataclass
 class TaskSummary:
   demos: int = 0
@@ -264,6 +265,9 @@ def generate(config: DemoConfig, out: str | os.PathLike, progress: Callable[[str
   envs = {task: _task_plan(config, task)[0] for task in config.tasks}
   config.splits.check({t: e.variation_count for t, e in envs.items()},
                       {t: int(e.paraphrase_counts.max()) for t, e in envs.items()})
+  for task, env in envs.items():
+    tokenizer.require_fit([t for row in _instruction_table(env, config.instructions) for t in row],
+                          f"{task}'s {config.instructions!r} instructions", "the dataset's token_length")
   meta = {task: task_metadata(config, task, i) for i, task in enumerate(config.tasks)}
   with store.DatasetWriter(out, config.to_json(), meta) as writer:
     summary = {task: _generate_task(writer, config, task, meta[task], tokenizer, progress, rollout_factory)

@@ -90,6 +90,7 @@ class Tokenizer:
     self._tokenizer.enable_truncation(length)
     self._tokenizer.enable_padding(length=length, pad_id=PAD_ID, pad_token="[PAD]")
     self.vocab_size = self._tokenizer.get_vocab_size()
+    self._counter = None
 
   def __call__(self, texts: str | Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
     """Tokenizes texts.
@@ -109,3 +110,19 @@ class Tokenizer:
     """Inverse of __call__ up to normalisation (lowercase, WordPiece joins); padding dropped."""
     ids = np.atleast_2d(np.asarray(ids))
     return self._tokenizer.decode_batch([[int(i) for i in row if i != PAD_ID] for row in ids])
+
+  def token_counts(self, texts: Sequence[str]) -> np.ndarray:
+    """int [N]: how many tokens each text needs before truncation (special tokens included where added);
+    a count above `length` means __call__ cuts that text short."""
+    if self._counter is None:  # a second tokenizer: the first's truncation and padding are fixed at init
+      self._counter = BertWordPieceTokenizer(str(self.vocab_path), lowercase=True)
+    encodings = self._counter.encode_batch(list(texts), add_special_tokens=self.add_special_tokens)
+    return np.asarray([len(e.ids) for e in encodings], dtype=np.int64)
+
+  def require_fit(self, texts: Sequence[str], what: str, setting: str) -> None:
+    """Raises ValueError when a text needs more than `length` tokens: truncating an instruction can drop what
+    tells its variations apart (push_buttons' last colours). `what` names the texts, `setting` the length's knob."""
+    counts = self.token_counts(texts)
+    if counts.max(initial=0) > self.length:
+      raise ValueError(f"{what} need up to {counts.max()} tokens, more than the token length {self.length} "
+                       f"(e.g. {texts[int(counts.argmax())]!r}); set {setting} to at least {counts.max()}")

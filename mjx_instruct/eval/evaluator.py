@@ -45,11 +45,12 @@ RANDOM_HIGH = (0.4, 0.3, TABLE_Z + 0.45)
 
 class Agent(NamedTuple):
   """init(num_envs) -> carry; act(params, carry, state, tokens [N,L], padding [N,L], rng) -> (actions [N,8], carry).
-  needs_images: whether observations must be rendered."""
+  needs_images: whether observations must be rendered; reads_instructions: whether act uses the tokens."""
 
   init: Callable[[int], Any]
   act: Callable[..., tuple[jax.Array, Any]]
   needs_images: bool
+  reads_instructions: bool = True
 
 
 def scripted_agent() -> Agent:
@@ -75,7 +76,7 @@ def scripted_agent() -> Agent:
     pick_random = jax.random.uniform(rng_pick, (n, 1)) < eps
     return jnp.where(pick_random, random, expert), carry
 
-  return Agent(init=lambda n: (), act=act, needs_images=False)
+  return Agent(init=lambda n: (), act=act, needs_images=False, reads_instructions=False)
 
 
 EXPERT_EPS, RANDOM_EPS = 0.0, 1.0
@@ -93,7 +94,7 @@ def with_scripted(agent: Agent) -> Agent:
     reference, _ = scripted.act(jnp.maximum(mode, 0.0), (), state, tokens, padding, rng)
     return jnp.where(mode < 0, actions, reference), carry
 
-  return Agent(init=agent.init, act=act, needs_images=agent.needs_images)
+  return agent._replace(act=act)
 
 
 POLICY_MODE = -1.0
@@ -139,12 +140,15 @@ def policy_agent(model: BCModel, cameras: tuple[str, ...]) -> Agent:
   return Agent(init=init, act=act, needs_images=True)
 
 
+def _instructions(env: env_lib.TaskEnv) -> list[str]:
+  return [env.instruction(v, p) for v in range(env.variation_count) for p in range(env.paraphrase_counts[v])]
+
+
 def instruction_table(env: env_lib.TaskEnv, tokenizer: Tokenizer) -> tuple[np.ndarray, np.ndarray]:
   """Every (variation, paraphrase) instruction tokenized once: tokens int32 [V, P, L], padding [V, P, L]
   (P = most paraphrases of any variation; missing slots are all padding and never indexed)."""
   counts = env.paraphrase_counts
-  texts = [env.instruction(v, p) for v in range(env.variation_count) for p in range(counts[v])]
-  ids, padding = tokenizer(texts)
+  ids, padding = tokenizer(_instructions(env))
   tokens = np.zeros((env.variation_count, int(counts.max()), tokenizer.length), np.int32)
   mask = np.ones(tokens.shape, np.float32)
   offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
@@ -222,6 +226,9 @@ class TaskEvaluator:
     self.mesh = mesh or parallel.make_mesh()
     devices = self.mesh.devices.size
     self.batch = min(config.batch, -(-config.episodes // devices) * devices)
+    if agent.reads_instructions:
+      tokenizer.require_fit(_instructions(env), f"{env.task.name}'s instructions",
+                            "the policy's encoder.text_length (retrain it so)")
     tokens, padding = instruction_table(env, tokenizer)
     self.record = min(config.gif_episodes, self.batch)
     rollout = make_rollout(env, agent, self.batch, tokens, padding, self.mesh, self.record)

@@ -42,7 +42,6 @@ class Episode:
 
 
 INSTRUCTION_STYLES = ("default", "tuned_short", "tuned_long")
-TUNED_INSTRUCTION_TASKS = ("push_buttons", "stack_blocks", "reach_target")  # the paper has the first two
 
 
 class Task(abc.ABC):
@@ -61,9 +60,11 @@ class Task(abc.ABC):
     """Paraphrases of the instruction for `variation` (a Python int)."""
 
   def tuned_instructions(self, variation: int, style: str) -> tuple[str, ...]:
-    """The paper's step-by-step "tuned_short" / "tuned_long" instructions (its Table 4), where a task has them."""
+    """Step-by-step "tuned_short" / "tuned_long" instructions like the paper's (its Table 4), where a task has them
+    (registry.tasks_with_tuned_instructions())."""
+    from mjx_instruct.tasks import registry  # registry imports this module
     raise ValueError(f"task {self.name!r} has no {style!r} instructions; use instructions='default' "
-                     f"(tuned ones exist for {', '.join(TUNED_INSTRUCTION_TASKS)})")
+                     f"(tuned ones exist for {', '.join(registry.tasks_with_tuned_instructions())})")
 
   def instructions_in_style(self, variation: int, style: str) -> tuple[str, ...]:
     if style not in INSTRUCTION_STYLES:

@@ -63,6 +63,11 @@ def make_task(name: str) -> Task:
   return _REGISTRY[name]()
 
 
+def tasks_with_tuned_instructions() -> tuple[str, ...]:
+  """Tasks with "tuned_short" / "tuned_long" instructions: the paper's push_buttons and stack_blocks, and ours."""
+  return tuple(name for name in available_tasks() if _REGISTRY[name].tuned_instructions is not Task.tuned_instructions)
+
+
 def groups_of(name: str) -> tuple[str, ...]:
   return tuple(g for g, tasks in GROUPS.items() if name in tasks)
 

@@ -13,7 +13,7 @@ nothing. Success: the chosen drawer moved in more than 6 cm (less than 4 cm stil
 import jax.numpy as jnp
 
 from mjx_instruct.tasks import fixtures
-from mjx_instruct.tasks.base import action, pad_plan
+from mjx_instruct.tasks.base import Task, action, pad_plan
 from mjx_instruct.tasks.registry import register
 from mjx_instruct.tasks.suite import open_drawer
 
@@ -32,6 +32,8 @@ class CloseDrawer(open_drawer.OpenDrawer):
   def instructions(self, variation):
     p = open_drawer.POSITIONS[self.check_variation(variation)]
     return (f"close {p} drawer", f"shut the {p} drawer", f"slide the {p} drawer shut")
+
+  tuned_instructions = Task.tuned_instructions  # open_drawer's would tell the hand to pull
 
   def sample(self, rng, variation, init):
     episode = super().sample(rng, variation, init)

@@ -83,6 +83,17 @@ class OpenDrawer(Task):
     p = POSITIONS[self.check_variation(variation)]
     return (f"open {p} drawer", f"grip the {p} handle and pull the {p} drawer open", f"slide the {p} drawer open")
 
+  def tuned_instructions(self, variation, style):
+    """Ours, in the step-by-step form of the paper's Table 4 (which has none for this task)."""
+    p = POSITIONS[self.check_variation(variation)]
+
+    def text(gripper):
+      if style == "tuned_short":
+        return f"move {gripper} close to the {p} handle, grasp the {p} handle, then pull the {p} drawer open"
+      return (f"move {gripper} closer to the handle of the {p} drawer, ignoring the other two drawers, close "
+              f"{gripper} on the {p} handle, then pull {gripper} straight back until the {p} drawer slides open")
+    return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
+
   def sample(self, rng, variation, init):
     rng_xy, rng_yaw = jax.random.split(rng)
     xy = jax.random.uniform(rng_xy, (2,), minval=jnp.array([0.48, -0.12]), maxval=jnp.array([0.54, 0.12]))

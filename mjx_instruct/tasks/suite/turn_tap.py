@@ -83,6 +83,17 @@ class TurnTap(Task):
     side = SIDES[self.check_variation(variation)]
     return (f"turn {side} tap", f"rotate the {side} tap", f"grasp the {side} tap and turn it")
 
+  def tuned_instructions(self, variation, style):
+    """Ours, in the step-by-step form of the paper's Table 4 (which has none for this task)."""
+    side = SIDES[self.check_variation(variation)]
+
+    def text(gripper):
+      if style == "tuned_short":
+        return f"move {gripper} close to the {side} tap, grasp the {side} handle, then turn the {side} tap"
+      return (f"move {gripper} above the {side} handle of the tap, ignoring the other handle, lower {gripper} and "
+              f"close it on the {side} handle, then rotate {gripper} a quarter turn to turn the {side} tap")
+    return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
+
   def sample(self, rng, variation, init):
     rng_xy, rng_yaw = jax.random.split(rng)
     tap = jnp.append(jax.random.uniform(rng_xy, (2,), minval=jnp.array(TAP_LOW), maxval=jnp.array(TAP_HIGH)), TABLE_Z)

@@ -31,8 +31,8 @@ class Interrupt(Exception):
 
 
 def counting_factory(calls):
-  def factory(task, batch, size, depth):
-    rollout = demos.rollout_fn(task, batch, size, depth)
+  def factory(task, *args):
+    rollout = demos.rollout_fn(task, *args)
 
     def run(keys, variations):
       calls.append(task)
@@ -152,8 +152,8 @@ def test_other_seed_gives_other_data(tmp_path, datasets):
 
 
 def test_only_successful_episodes_are_kept(tmp_path):
-  def flaky_factory(task, batch, size, depth):
-    rollout = demos.rollout_fn(task, batch, size, depth)
+  def flaky_factory(*args):
+    rollout = demos.rollout_fn(*args)
 
     def run(keys, variations):
       steps, episodes = jax.device_get(rollout(keys, variations))
@@ -169,8 +169,8 @@ def test_only_successful_episodes_are_kept(tmp_path):
   assert row.attempts > row.successes >= 6 and row.success_rate < 1.0
   assert ds.totals("reach_target")["attempts"] == row.attempts
 
-  def broken_factory(task, batch, size, depth):
-    rollout = flaky_factory(task, batch, size, depth)
+  def broken_factory(*args):
+    rollout = flaky_factory(*args)
 
     def run(keys, variations):
       steps, episodes = rollout(keys, variations)

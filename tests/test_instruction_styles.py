@@ -36,6 +36,11 @@ def test_env_and_dataset_config_select_the_style():
     env_lib.make("pick_and_lift", render=False, instructions="tuned_long")
   with pytest.raises(ValueError, match="unknown instruction style 'tuned'"):
     demos.DemoConfig(tasks=("push_buttons",), per_task=1, instructions="tuned")
+  # Demos of a style draw its paraphrases: reach_target has three default ones, two tuned ones.
+  tuned = demos.DemoConfig(tasks=("reach_target",), per_task=1, instructions="tuned_short")
+  assert demos.task_metadata(tuned, "reach_target", 0)["paraphrase_counts"] == [2] * 20
+  assert list(demos.make_env("reach_target", 32, False, "tuned_short").paraphrase_counts) == [2] * 20
+  assert list(demos.make_env("reach_target", 32, False).paraphrase_counts) == [3] * 20
   assert "instructions" not in demos.DemoConfig(tasks=("push_buttons",), per_task=1).to_json()
   assert demos.DemoConfig(tasks=("push_buttons",), per_task=1, instructions="tuned_long").to_json()[
       "instructions"] == "tuned_long"

@@ -126,19 +126,21 @@ def seed_keys(seeds: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=None)
-def make_env(task: str, image_size: int, depth: bool) -> env_lib.TaskEnv:
-  return env_lib.make(task, image_size=image_size, cameras=CAMERAS, depth=depth)
+def make_env(task: str, image_size: int, depth: bool, instructions: str = "default") -> env_lib.TaskEnv:
+  # The style sets how many paraphrases an episode draws from (tuned styles have two, defaults often three).
+  return env_lib.make(task, image_size=image_size, cameras=CAMERAS, depth=depth, instructions=instructions)
 
 
 @functools.lru_cache(maxsize=None)
-def rollout_fn(task: str, batch: int, image_size: int, depth: bool) -> Rollout:
-  """Compiled expert rollout of `batch` episodes (once per argument tuple), called with numpy (keys, variations).
+def rollout_fn(task: str, batch: int, image_size: int, depth: bool, instructions: str = "default") -> Rollout:
+  """Compiled expert rollout of `batch` episodes (once per argument tuple), called with numpy (keys, variations);
+  its episodes draw paraphrases of the `instructions` style.
 
   Returns (steps, episodes) device arrays: steps["rgb"] uint8 [B, S, K, H, W, 3], "proprio" [B, S, 4],
   "gripper_pose" [B, S, 7], "actions" [B, S, 8] (+ "depth" float32 [B, S, K, H, W]); episodes
   "length" int32 [B], "success" bool [B] (also false for non-finite records), "paraphrase" int32 [B].
   """
-  env = make_env(task, image_size, depth)
+  env = make_env(task, image_size, depth, instructions)
   steps = env.max_steps
 
   def observe(state, t):
@@ -223,7 +225,7 @@ def fill_chunk(rollout: Rollout, config: DemoConfig, task: str, chunk: int, vari
 
 
 def _task_plan(config: DemoConfig, task: str) -> tuple[env_lib.TaskEnv, np.ndarray, np.ndarray]:
-  env = make_env(task, config.image_size, config.depth)
+  env = make_env(task, config.image_size, config.depth, config.instructions)
   targets = targets_per_variation(env.variation_count, config.per_variation, config.per_task)
   return env, targets, slot_variations(targets)
 
@@ -256,7 +258,7 @@ class TaskSummary:
 
 
 def generate(config: DemoConfig, out: str | os.PathLike, progress: Callable[[str, int], None] | None = None,
-             rollout_factory: Callable[[str, int, int, bool], Rollout] = rollout_fn) -> dict[str, TaskSummary]:
+             rollout_factory: Callable[[str, int, int, bool, str], Rollout] = rollout_fn) -> dict[str, TaskSummary]:
   """Generates (or resumes) the dataset in `out`. `progress(task, new_demos)` is called after each written chunk.
 
   Raises store.DatasetError if `out` holds a dataset made with another config.
@@ -288,7 +290,7 @@ def _generate_task(writer: store.DatasetWriter, config: DemoConfig, task: str, m
       continue
     if rollout is None:
       t0 = time.perf_counter()
-      rollout = rollout_factory(task, config.batch, config.image_size, config.depth)
+      rollout = rollout_factory(task, config.batch, config.image_size, config.depth, config.instructions)
       result.compile_seconds = time.perf_counter() - t0
     t0 = time.perf_counter()
     variations = slots[chunk * config.batch:(chunk + 1) * config.batch]

@@ -16,6 +16,7 @@ so children of a mocap body, such as a drawer on its slide, would not follow it.
 """
 
 import abc
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import jax
@@ -42,6 +43,12 @@ class Episode:
 
 
 INSTRUCTION_STYLES = ("default", "tuned_short", "tuned_long")
+
+
+def gripper_wordings(text: Callable[[str], str], style: str) -> tuple[str, str]:
+  """A tuned template `text(gripper)` in its two paraphrases: the paper's long templates call the gripper
+  "the white gripper", its short ones "the gripper"; the second wording says "the robot's gripper"."""
+  return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
 
 
 class Task(abc.ABC):

@@ -15,7 +15,7 @@ from flax import struct
 from mjx_instruct.sim import transforms
 from mjx_instruct.sim.collision_groups import collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
-from mjx_instruct.tasks.base import Task, action, pad_plan, place_body
+from mjx_instruct.tasks.base import Task, action, gripper_wordings, pad_plan, place_body
 from mjx_instruct.tasks.registry import register
 
 POSITIONS = ("bottom", "middle", "top")
@@ -92,7 +92,7 @@ class OpenDrawer(Task):
         return f"move {gripper} close to the {p} handle, grasp the {p} handle, then pull the {p} drawer open"
       return (f"move {gripper} closer to the handle of the {p} drawer, ignoring the other two drawers, close "
               f"{gripper} on the {p} handle, then pull {gripper} straight back until the {p} drawer slides open")
-    return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
+    return gripper_wordings(text, style)
 
   def sample(self, rng, variation, init):
     rng_xy, rng_yaw = jax.random.split(rng)

@@ -19,7 +19,7 @@ from flax import struct
 from mjx_instruct.sim import transforms
 from mjx_instruct.sim.scene import TABLE_Z, SceneObjects
 from mjx_instruct.tasks import colors, fixtures, placement
-from mjx_instruct.tasks.base import Task, action, pad_plan
+from mjx_instruct.tasks.base import Task, action, gripper_wordings, pad_plan
 from mjx_instruct.tasks.registry import register
 
 SPAWN_LOW, SPAWN_HIGH = (0.0, -0.27), (0.38, 0.27)
@@ -96,7 +96,7 @@ class PushButtons(Task):
           out += (f", after pushing {prev} button, pull {gripper} up and move {gripper} closer to {c} button, "
                   f"then push {c} button down")
         return out
-    return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
+    return gripper_wordings(text, style)
 
   def sample(self, rng, variation, init):
     rng_xy, rng_yaw, rng_col = jax.random.split(rng, 3)

@@ -13,7 +13,7 @@ from flax import struct
 
 from mjx_instruct.sim.scene import TABLE_Z, SceneObjects
 from mjx_instruct.tasks import colors, fixtures, placement
-from mjx_instruct.tasks.base import Episode, Task, action, pad_plan
+from mjx_instruct.tasks.base import Episode, Task, action, gripper_wordings, pad_plan
 from mjx_instruct.tasks.registry import register
 
 SPAWN_LOW = (0.0, -0.28, TABLE_Z + 0.12)
@@ -47,7 +47,7 @@ class ReachTarget(Task):
         return f"move {gripper} close to the {c} sphere, then touch the {c} sphere"
       return (f"move {gripper} closer to {c} sphere, ignoring the other two spheres, then put the tip of {gripper} "
               f"inside {c} sphere")
-    return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
+    return gripper_wordings(text, style)
 
   def sample(self, rng, variation, init):
     rng_xy, rng_z, rng_col = jax.random.split(rng, 3)

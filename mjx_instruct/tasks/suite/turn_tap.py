@@ -21,7 +21,7 @@ from flax import struct
 from mjx_instruct.sim import transforms
 from mjx_instruct.sim.collision_groups import collision_attrs
 from mjx_instruct.sim.scene import TABLE_Z, Graspable, SceneObjects
-from mjx_instruct.tasks.base import Task, action, pad_plan, place_body
+from mjx_instruct.tasks.base import Task, action, gripper_wordings, pad_plan, place_body
 from mjx_instruct.tasks.registry import register
 
 SIDES = ("left", "right")
@@ -92,7 +92,7 @@ class TurnTap(Task):
         return f"move {gripper} close to the {side} tap, grasp the {side} handle, then turn the {side} tap"
       return (f"move {gripper} above the {side} handle of the tap, ignoring the other handle, lower {gripper} and "
               f"close it on the {side} handle, then rotate {gripper} a quarter turn to turn the {side} tap")
-    return text("the white gripper" if style == "tuned_long" else "the gripper"), text("the robot's gripper")
+    return gripper_wordings(text, style)
 
   def sample(self, rng, variation, init):
     rng_xy, rng_yaw = jax.random.split(rng)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import fcntl
+import functools
 import hashlib
 import json
 import os
@@ -544,7 +545,10 @@ def replace_section(text: str, name: str, body: str) -> str:
   return text.rstrip("\n") + "\n\n" + block + "\n"
 
 
+@functools.lru_cache(maxsize=1)
 def _commit() -> str:
+  """The checkout's commit when this process first asks (run() asks before any cell): the code it loaded,
+  even if the checkout moves on while its cells run."""
   try:
     return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                           cwd=os.path.dirname(RESULTS_MD), check=True).stdout.strip()
@@ -601,6 +605,7 @@ def run(experiment: Experiment, out: str, scale: Scale, seeds: tuple[int, ...] =
   shard=(k, n) runs only every n-th cell from the k-th; once they are done it returns their results
   without a report (the parent of the shards reports).
   """
+  _commit()
   out = os.path.join(out, experiment.name)
   os.makedirs(out, exist_ok=True)
   index, count = shard

@@ -241,3 +241,23 @@ def test_localisation_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
   assert result["instruction"] is None and "reach" in joint["instruction"]
   assert list(joint["baseline_cm"].values()) == list(result["baseline_cm"].values())
   assert list(joint["error_cm"]["pretrained/mean"].values()) != list(result["error_cm"]["pretrained/mean"].values())
+
+
+def test_instruction_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
+  from experiments import instruction_probe
+  out = str(tmp_path / "probe.json")
+  args = ["--tasks", "turn_tap", "--scale", "smoke", "--out", root, "--scenes", "4", "--batch", "4"]
+  assert instruction_probe.main(args + ["--json", out]) == 0
+  [result] = json.load(open(out))
+  assert result["encoder"] == os.path.abspath(instruction_probe.scale_encoder("smoke", root))
+  styles = result["styles"]
+  assert list(styles) == ["default", "tuned_short", "tuned_long"]
+  assert [s["paraphrases"] for s in styles.values()] == [3, 2, 2]
+  for s in styles.values():
+    assert 0.0 <= s["across"] <= 1.0 and 0.0 <= s["within"] <= 1.0 and np.isfinite(s["separation"]) and s["separation"] > 0
+  assert "| turn_tap | tuned_long | 2 |" in capsys.readouterr().out
+  with pytest.raises(SystemExit):  # never overwrites
+    instruction_probe.main(args + ["--json", out])
+  labels, groups = np.array([0, 0, 1, 1]), np.zeros(4, int)
+  assert instruction_probe.nearest_mean_accuracy(np.array([[0.0], [0.1], [1.0], [1.1]]), labels, groups) == 1.0
+  assert instruction_probe.nearest_mean_accuracy(np.array([[0.0], [1.0], [0.1], [1.1]]), labels, groups) == 0.0

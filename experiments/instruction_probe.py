@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import mjx_instruct  # noqa: F401  (sets the XLA CPU flags before jax loads)
 
-import argparse
-import json
 import os
 import sys
 
@@ -29,14 +27,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments import common
-from experiments.localisation_probe import pooled_features, scale_encoder
+from experiments.localisation_probe import load_m3ae, parse_probe_args, pooled_features, probe_parser, write_results
 from mjx_instruct.data import tokenizer as tokenizer_lib
 from mjx_instruct.models import m3ae as m3ae_lib
 from mjx_instruct.models import transformer as tfm
 from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.tasks import registry
 from mjx_instruct.tasks.base import INSTRUCTION_STYLES
-from mjx_instruct.train import pretrain_encoder as pretrain_lib
 
 
 def joint_encoder(config: m3ae_lib.M3AEConfig):
@@ -77,10 +74,7 @@ def separation(x: np.ndarray, labels: np.ndarray) -> float:
 
 def probe_task(task: str, encoder_dir: str, scenes: int = 33, batch: int = 33, seed: int = 0, log=print) -> dict:
   """{style: {"across", "within", "separation", "paraphrases"}} for every style the task has."""
-  config, encoder = pretrain_lib.load_encoder(encoder_dir)
-  if config.objective != "m3ae":
-    raise ValueError(f"{encoder_dir} was pretrained with objective={config.objective!r}; this probe reads M3AE "
-                     "block outputs, so pass an M3AE run")
+  config, encoder = load_m3ae(encoder_dir)
   definition = registry.make_task(task)
   styles = INSTRUCTION_STYLES if task in registry.tasks_with_tuned_instructions() else ("default",)
   tokenizer = tokenizer_lib.Tokenizer(length=config.text_length)
@@ -120,26 +114,13 @@ def markdown(results: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-  parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-  parser.add_argument("--tasks", required=True, help="comma-separated tasks")
-  source = parser.add_mutually_exclusive_group(required=True)
-  source.add_argument("--encoder", help="a finished M3AE pretraining run dir")
-  source.add_argument("--scale", choices=sorted(common.SCALES),
-                      help="the experiments' encoder of this scale, from OUT/cache (pretrained first if absent)")
-  parser.add_argument("--out", default="out/experiments", help="the experiments' output root (with --scale)")
+  parser = probe_parser(__doc__.split("\n")[0])
   parser.add_argument("--scenes", type=int, default=33, help="resets rendered per variation")
   parser.add_argument("--batch", type=int, default=33)
-  parser.add_argument("--seed", type=int, default=0)
-  parser.add_argument("--json", help="write the results (a list, one per task) here; never overwrites")
-  args = parser.parse_args(argv)
-  if args.json and os.path.exists(args.json):
-    parser.error(f"--json {args.json} exists; pass a new path")
-  encoder = args.encoder or scale_encoder(args.scale, args.out)
+  args, encoder = parse_probe_args(parser, argv)
   results = [probe_task(task, encoder, args.scenes, args.batch, args.seed) for task in args.tasks.split(",")]
   print(markdown(results), flush=True)
-  if args.json:
-    with open(args.json, "w") as f:
-      json.dump(results, f, indent=1)
+  write_results(args.json, results)
   return 0
 
 

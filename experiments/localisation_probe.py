@@ -104,10 +104,7 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tupl
                batch: int = 100, seed: int = 0, variation: int = 0, instruction: bool = False, log=print) -> dict:
   """Held-out localisation error (cm) per encoder, pooling and training-set size; the last third of the
   scenes is the test set. instruction: encode each image jointly with the variation's first instruction."""
-  config, encoder = pretrain_lib.load_encoder(encoder_dir)
-  if config.objective != "m3ae":
-    raise ValueError(f"{encoder_dir} was pretrained with objective={config.objective!r}; this probe reads M3AE "
-                     "block outputs, so pass an M3AE run")
+  config, encoder = load_m3ae(encoder_dir)
   test_start = scenes - scenes // 3
   if max(train_sizes) > test_start or min(train_sizes) < 8:
     raise ValueError(f"train sizes {train_sizes} must lie in 8..{test_start} (the first two thirds of "
@@ -159,35 +156,59 @@ def scale_encoder(scale_name: str, out: str) -> str:
   return common.encoder_stage(ctx, "m3ae", None, scale.text_length)
 
 
-def main(argv=None) -> int:
-  parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def probe_parser(description: str) -> argparse.ArgumentParser:
+  """The options every encoder probe takes: tasks, the encoder (a run dir or a scale's cached one), seed, JSON."""
+  parser = argparse.ArgumentParser(description=description)
   parser.add_argument("--tasks", required=True, help="comma-separated tasks")
   source = parser.add_mutually_exclusive_group(required=True)
   source.add_argument("--encoder", help="a finished M3AE pretraining run dir")
   source.add_argument("--scale", choices=sorted(common.SCALES),
                       help="the experiments' encoder of this scale, from OUT/cache (pretrained first if absent)")
   parser.add_argument("--out", default="out/experiments", help="the experiments' output root (with --scale)")
-  parser.add_argument("--scenes", type=int, default=900)
-  parser.add_argument("--train-sizes", default="100,600", help="comma-separated training-set sizes")
-  parser.add_argument("--batch", type=int, default=100)
   parser.add_argument("--seed", type=int, default=0)
-  parser.add_argument("--variation", type=int, default=0, help="every scene is of this variation")
-  parser.add_argument("--instruction", action="store_true",
-                      help="encode each image jointly with the variation's first instruction (the policy's input)")
   parser.add_argument("--json", help="write the results (a list, one per task) here; never overwrites")
+  return parser
+
+
+def parse_probe_args(parser: argparse.ArgumentParser, argv) -> tuple[argparse.Namespace, str]:
+  """-> (the options, the encoder's run dir); refuses an existing --json before any work."""
   args = parser.parse_args(argv)
   if args.json and os.path.exists(args.json):
     parser.error(f"--json {args.json} exists; pass a new path")
+  return args, args.encoder or scale_encoder(args.scale, args.out)
+
+
+def write_results(path: str | None, results: list[dict]) -> None:
+  if path:
+    with open(path, "w") as f:
+      json.dump(results, f, indent=1)
+
+
+def load_m3ae(encoder_dir: str):
+  """-> (pretraining config, encoder params) of an M3AE run; other objectives are refused."""
+  config, encoder = pretrain_lib.load_encoder(encoder_dir)
+  if config.objective != "m3ae":
+    raise ValueError(f"{encoder_dir} was pretrained with objective={config.objective!r}; this probe reads M3AE "
+                     "block outputs, so pass an M3AE run")
+  return config, encoder
+
+
+def main(argv=None) -> int:
+  parser = probe_parser(__doc__.split("\n")[0])
+  parser.add_argument("--scenes", type=int, default=900)
+  parser.add_argument("--train-sizes", default="100,600", help="comma-separated training-set sizes")
+  parser.add_argument("--batch", type=int, default=100)
+  parser.add_argument("--variation", type=int, default=0, help="every scene is of this variation")
+  parser.add_argument("--instruction", action="store_true",
+                      help="encode each image jointly with the variation's first instruction (the policy's input)")
+  args, encoder = parse_probe_args(parser, argv)
   sizes = tuple(int(s) for s in args.train_sizes.split(","))
-  encoder = args.encoder or scale_encoder(args.scale, args.out)
   results = []
   for task in args.tasks.split(","):
     results.append(probe_task(task, encoder, args.scenes, sizes, args.batch, args.seed, args.variation,
                               args.instruction))
     print(markdown(results[-1]), flush=True)
-  if args.json:
-    with open(args.json, "w") as f:
-      json.dump(results, f, indent=1)
+  write_results(args.json, results)
   return 0
 
 

@@ -244,12 +244,12 @@ def test_localisation_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
 
 
 def test_instruction_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
-  from experiments import instruction_probe
+  from experiments import instruction_probe, localisation_probe
   out = str(tmp_path / "probe.json")
   args = ["--tasks", "turn_tap", "--scale", "smoke", "--out", root, "--scenes", "4", "--batch", "4"]
   assert instruction_probe.main(args + ["--json", out]) == 0
   [result] = json.load(open(out))
-  assert result["encoder"] == os.path.abspath(instruction_probe.scale_encoder("smoke", root))
+  assert result["encoder"] == os.path.abspath(localisation_probe.scale_encoder("smoke", root))
   styles = result["styles"]
   assert list(styles) == ["default", "tuned_short", "tuned_long"]
   assert [s["paraphrases"] for s in styles.values()] == [3, 2, 2]

@@ -27,23 +27,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments import common
-from experiments.localisation_probe import load_m3ae, parse_probe_args, pooled_features, probe_parser, write_results
+from experiments.localisation_probe import (load_m3ae, parse_probe_args, pooled_features, pooling_encoder,
+                                            probe_parser, write_results)
 from mjx_instruct.data import tokenizer as tokenizer_lib
-from mjx_instruct.models import m3ae as m3ae_lib
-from mjx_instruct.models import transformer as tfm
 from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.tasks import registry
 from mjx_instruct.tasks.base import INSTRUCTION_STYLES
-
-
-def joint_encoder(config: m3ae_lib.M3AEConfig):
-  """A jitted (params, uint8 images [B, H, W, 3], ids [L], padding [L]) -> {"mean": float32 [B, depth * width]}."""
-  def encode(params, images, ids, padding):
-    batch = images.shape[0]
-    tokens, mask = jnp.broadcast_to(ids, (batch, ids.shape[0])), jnp.broadcast_to(padding, (batch, ids.shape[0]))
-    _, hidden, pad = m3ae_lib.M3AEEncoder(config).apply({"params": params}, images, tokens, mask)
-    return {"mean": tfm.pooled_layers(hidden, pad, range(config.depth))}
-  return jax.jit(encode)
 
 
 def start_views(task: str, image_size: int, scenes: int, seed: int) -> list[np.ndarray]:
@@ -79,7 +68,8 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 33, batch: int = 33, s
   styles = INSTRUCTION_STYLES if task in registry.tasks_with_tuned_instructions() else ("default",)
   tokenizer = tokenizer_lib.Tokenizer(length=config.text_length)
   views = start_views(task, config.image_size, scenes, seed)
-  encode = joint_encoder(config.m3ae_config())
+  model = config.m3ae_config()
+  encode = pooling_encoder(model, config.image_size // model.patch_size)
   out = {}
   for style in styles:
     texts = [definition.instructions_in_style(v, style) for v in range(definition.variation_count)]
@@ -88,9 +78,8 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 33, batch: int = 33, s
     features, variations, paraphrases = [], [], []
     for v, row in enumerate(texts):
       for p, text in enumerate(row):  # as in demos: each scene comes with one paraphrase, in turn
-        ids, padding = tokenizer(text)
-        step = lambda params, images: encode(params, images, ids[0], padding[0])  # noqa: E731
-        features.append(pooled_features(step, encoder["m3ae"], views[v][p::len(row)], batch)["mean"])
+        tokens = tuple(a[0] for a in tokenizer(text))
+        features.append(pooled_features(encode, encoder["m3ae"], views[v][p::len(row)], batch, tokens)["mean"])
         variations += [v] * len(features[-1])
         paraphrases += [p] * len(features[-1])
     x = np.concatenate(features).astype(np.float64)

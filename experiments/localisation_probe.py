@@ -69,15 +69,15 @@ def reset_views(task: str, image_size: int, scenes: int, batch: int, seed: int, 
   return np.concatenate(images)[:scenes], np.concatenate(targets)[:scenes], env.instruction(variation, 0)
 
 
-def pooling_encoder(config: m3ae_lib.M3AEConfig, rows: int, text: tuple[np.ndarray, np.ndarray] | None = None):
-  """A jitted (params, uint8 images [B, H, W, 3]) -> {pooling: float32 [B, depth * cells * width]}.
+def pooling_encoder(config: m3ae_lib.M3AEConfig, rows: int):
+  """A jitted (params, uint8 images [B, H, W, 3], text) -> {pooling: float32 [B, depth * cells * width]}.
 
-  text: (token ids [1, L], padding mask [1, L]) encoded with every image, or None for image-only.
+  text: (token ids [L], padding mask [L]) encoded with every image, or None for image-only; a call
+  argument, so one compile serves every instruction.
   """
-  def encode(params, images):
+  def encode(params, images, text):
     batch = images.shape[0]
-    tokens, padding_mask = (None, None) if text is None else (
-        jnp.broadcast_to(t, (batch, t.shape[1])) for t in text)
+    tokens, padding_mask = (None, None) if text is None else (jnp.broadcast_to(t, (batch, t.shape[0])) for t in text)
     _, hidden, padding = m3ae_lib.M3AEEncoder(config).apply({"params": params}, images, tokens, padding_mask)
     out = {"mean": tfm.pooled_layers(hidden, padding, range(config.depth))}  # exactly the policy's features
     patches = jnp.stack(hidden, axis=1)[:, :, 1:1 + rows * rows].reshape(batch, config.depth, rows, rows, config.width)
@@ -89,10 +89,12 @@ def pooling_encoder(config: m3ae_lib.M3AEConfig, rows: int, text: tuple[np.ndarr
   return jax.jit(encode)
 
 
-def pooled_features(encode, params: dict, images: np.ndarray, batch: int) -> dict[str, np.ndarray]:
-  """images [N, cameras, H, W, 3] -> {pooling: float32 [N, cameras * features]}, cameras side by side."""
+def pooled_features(encode, params: dict, images: np.ndarray, batch: int,
+                    text: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+  """images [N, cameras, H, W, 3] -> {pooling: float32 [N, cameras * features]}, cameras side by side;
+  text as pooling_encoder takes it."""
   flat = images.reshape(-1, *images.shape[2:])
-  parts = [jax.device_get(encode(params, flat[i:i + batch])) for i in range(0, len(flat), batch)]
+  parts = [jax.device_get(encode(params, flat[i:i + batch], text)) for i in range(0, len(flat), batch)]
   features = {name: np.concatenate([p[name] for p in parts]).reshape(len(images), -1) for name in parts[0]}
   for name, value in features.items():
     if not np.all(np.isfinite(value)):
@@ -119,11 +121,11 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tupl
   baseline = {n: float(np.mean(np.linalg.norm(targets[test] - targets[:n].mean(0), axis=1))) * 100
               for n in train_sizes}
   rows = config.image_size // model.patch_size
-  tokens = tokenizer_lib.Tokenizer(length=config.text_length)(text) if instruction else None
-  encode = pooling_encoder(model, rows, tokens)
+  tokens = tuple(a[0] for a in tokenizer_lib.Tokenizer(length=config.text_length)(text)) if instruction else None
+  encode = pooling_encoder(model, rows)
   errors = {}
   for name, params in encoders.items():
-    features = pooled_features(encode, params, images, batch)
+    features = pooled_features(encode, params, images, batch, tokens)
     for pooling in poolings(rows):
       x = features[pooling]
       errors[f"{name}/{pooling}"] = {

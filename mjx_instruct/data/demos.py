@@ -238,9 +238,9 @@ def task_metadata(config: DemoConfig, task: str, task_id: int) -> dict:
           "step_arrays": list(PER_STEP) + (["depth"] if config.depth else [])}
 
 
-def _instruction_table(env: env_lib.TaskEnv, style: str) -> list[list[str]]:
-  return [list(env.task.instructions_in_style(v, style)) for v in range(env.variation_count)]
-
+def _instruction_table(env: env_lib.TaskEnv) -> list[list[str]]:
+  """Per variation, its paraphrases in the env's instruction style."""
+  return [list(env.instructions(v)) for v in range(env.variation_count)]
 
 
 @dataclasses.dataclass
@@ -268,7 +268,7 @@ def generate(config: DemoConfig, out: str | os.PathLike, progress: Callable[[str
   config.splits.check({t: e.variation_count for t, e in envs.items()},
                       {t: int(e.paraphrase_counts.max()) for t, e in envs.items()})
   for task, env in envs.items():
-    tokenizer.require_fit([t for row in _instruction_table(env, config.instructions) for t in row],
+    tokenizer.require_fit([t for row in _instruction_table(env) for t in row],
                           f"{task}'s {config.instructions!r} instructions", "the dataset's token_length")
   meta = {task: task_metadata(config, task, i) for i, task in enumerate(config.tasks)}
   with store.DatasetWriter(out, config.to_json(), meta) as writer:
@@ -281,7 +281,7 @@ def generate(config: DemoConfig, out: str | os.PathLike, progress: Callable[[str
 def _generate_task(writer: store.DatasetWriter, config: DemoConfig, task: str, meta: dict, tokenizer: Tokenizer,
                    progress, rollout_factory) -> TaskSummary:
   env, _, slots = _task_plan(config, task)
-  texts = _instruction_table(env, config.instructions)
+  texts = _instruction_table(env)
   width = max(len(t) for row in texts for t in row)
   done = writer.completed_chunks(task)
   result, rollout = TaskSummary(), None

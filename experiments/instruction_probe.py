@@ -65,7 +65,7 @@ def probe_task(task: str, encoder_dir: str, scenes: int = 33, batch: int = 33, s
   """{style: {"across", "within", "separation", "paraphrases"}} for every style the task has."""
   config, encoder = load_m3ae(encoder_dir)
   definition = registry.make_task(task)
-  styles = INSTRUCTION_STYLES if task in registry.tasks_with_tuned_instructions() else ("default",)
+  styles = INSTRUCTION_STYLES if task in registry.tasks_with_tuned_instructions() else ("default", "default_first")
   tokenizer = tokenizer_lib.Tokenizer(length=config.text_length)
   views = start_views(task, config.image_size, scenes, seed)
   model = config.m3ae_config()

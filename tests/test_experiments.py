@@ -251,8 +251,9 @@ def test_instruction_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
   [result] = json.load(open(out))
   assert result["encoder"] == os.path.abspath(localisation_probe.scale_encoder("smoke", root))
   styles = result["styles"]
-  assert list(styles) == ["default", "tuned_short", "tuned_long"]
-  assert [s["paraphrases"] for s in styles.values()] == [3, 2, 2]
+  assert list(styles) == ["default", "default_first", "tuned_short", "tuned_long"]
+  assert [s["paraphrases"] for s in styles.values()] == [3, 1, 2, 2]
+  assert styles["default_first"]["within"] == styles["default_first"]["across"]  # one paraphrase: the same pools
   for s in styles.values():
     assert 0.0 <= s["across"] <= 1.0 and 0.0 <= s["within"] <= 1.0 and np.isfinite(s["separation"]) and s["separation"] > 0
   assert "| turn_tap | tuned_long | 2 |" in capsys.readouterr().out

@@ -1,4 +1,5 @@
-"""The paper's tuned instruction templates: selectable per env and per dataset, step by step, complete."""
+"""Instruction styles: the paper's tuned templates (step by step, complete) and the default style's first
+paraphrase alone, selectable per env and per dataset."""
 
 import pytest
 
@@ -41,6 +42,8 @@ def test_env_and_dataset_config_select_the_style():
   assert demos.task_metadata(tuned, "reach_target", 0)["paraphrase_counts"] == [2] * 20
   assert list(demos.make_env("reach_target", 32, False, "tuned_short").paraphrase_counts) == [2] * 20
   assert list(demos.make_env("reach_target", 32, False).paraphrase_counts) == [3] * 20
+  first = demos.make_env("reach_target", 32, False, "default_first")
+  assert list(first.paraphrase_counts) == [1] * 20 and first.instructions(5) == first.task.instructions(5)[:1]
   assert "instructions" not in demos.DemoConfig(tasks=("push_buttons",), per_task=1).to_json()
   assert demos.DemoConfig(tasks=("push_buttons",), per_task=1, instructions="tuned_long").to_json()[
       "instructions"] == "tuned_long"

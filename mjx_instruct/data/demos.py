@@ -58,7 +58,7 @@ class DemoConfig:
   token_length: int = DEFAULT_LENGTH
   max_attempts: int = 50  # rollout batches per chunk before giving up on a task's expert
   splits: splits_lib.SplitConfig = splits_lib.SplitConfig()
-  instructions: str = "default"  # or "tuned_short" / "tuned_long" (tasks.base.INSTRUCTION_STYLES)
+  instructions: str = "default"  # one of tasks.base.INSTRUCTION_STYLES
 
   def __post_init__(self):
     if not self.tasks:

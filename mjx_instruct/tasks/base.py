@@ -42,7 +42,9 @@ class Episode:
   task: Any              # the task's own pytree (targets, latches, ...)
 
 
-INSTRUCTION_STYLES = ("default", "tuned_short", "tuned_long")
+# "default_first": the default style's first paraphrase alone, one fixed sentence per variation (e5's control:
+# does a tuned style help through its detail, or because its wordings barely vary?).
+INSTRUCTION_STYLES = ("default", "default_first", "tuned_short", "tuned_long")
 
 
 def gripper_wordings(text: Callable[[str], str], style: str) -> tuple[str, str]:
@@ -76,7 +78,11 @@ class Task(abc.ABC):
   def instructions_in_style(self, variation: int, style: str) -> tuple[str, ...]:
     if style not in INSTRUCTION_STYLES:
       raise ValueError(f"unknown instruction style {style!r}; choose from {', '.join(INSTRUCTION_STYLES)}")
-    return self.instructions(variation) if style == "default" else self.tuned_instructions(variation, style)
+    if style == "default":
+      return self.instructions(variation)
+    if style == "default_first":
+      return self.instructions(variation)[:1]
+    return self.tuned_instructions(variation, style)
 
   def setup(self, scene: Scene) -> None:
     self.scene = scene

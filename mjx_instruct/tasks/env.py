@@ -49,7 +49,7 @@ class EnvConfig:
   depth: bool = False
   renderer_backend: str = "jax"  # or "warp" where warp-lang is installed
   shadows: bool = True
-  instructions: str = "default"  # or "tuned_short" / "tuned_long": the paper's step-by-step templates
+  instructions: str = "default"  # one of tasks.base.INSTRUCTION_STYLES
   controller: controller_lib.ControllerConfig = controller_lib.ControllerConfig()
 
 

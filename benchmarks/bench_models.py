@@ -9,7 +9,8 @@ sentences, 64 tokens) with the text terms' softmax over the whole vocabulary ("f
 --corpus-vocabulary ids ("corpus", what `mjx-instruct pretrain` does; our caption corpus holds ~440).
 
 Each timing is the median of --repeats runs after --warmup runs (two warm-ups at least: the first
-call compiles, and a dtype change between calls would compile again).
+call compiles, and a dtype change between calls would compile again). first_call_s times the first
+call alone: tracing, XLA compile and one run.
 
   python benchmarks/bench_models.py --json results.json                  # GPU defaults: B/16, 128+256 px
   python benchmarks/bench_models.py --tiny --repeats 3 --json /tmp/b.json  # CPU smoke run
@@ -32,50 +33,59 @@ import numpy as np
 from mjx_instruct.models import m3ae
 from mjx_instruct.models import policy as pol
 from mjx_instruct.models import pretrain
+from mjx_instruct.train import pretrain_encoder
 
 TINY_ENCODER = dict(width=64, depth=2, heads=2)
 TINY_DECODER = dict(decoder_width=64, decoder_depth=1, decoder_heads=2)
 TINY_POLICY = dict(width=64, depth=2, heads=2)
 
 
-def _time(fn, warmup: int, repeats: int) -> list[float]:
-  for _ in range(max(warmup, 2)):
+def encoder_overrides(args, decoder: bool = False) -> dict:
+  """M3AEConfig fields: --tiny's sizes, then each --set."""
+  tiny = {**TINY_ENCODER, **(TINY_DECODER if decoder else {})} if args.tiny else {}
+  return {**tiny, **{k: int(v) for k, v in (item.split("=", 1) for item in args.set)}}
+
+
+def _time(fn, warmup: int, repeats: int) -> tuple[float, list[float]]:
+  """(seconds of the first call, seconds of each of `repeats` calls after the warm-ups)."""
+  start = time.perf_counter()
+  jax.block_until_ready(fn())
+  first = time.perf_counter() - start
+  for _ in range(max(warmup, 2) - 1):
     jax.block_until_ready(fn())
   times = []
   for _ in range(repeats):
     start = time.perf_counter()
     jax.block_until_ready(fn())
     times.append(time.perf_counter() - start)
-  return times
+  return first, times
 
 
 def bench_encoder(args, image_size: int, dtype: str) -> dict:
-  overrides = TINY_ENCODER if args.tiny else {}
-  config = m3ae.m3ae_config(args.encoder, dtype=dtype, **overrides)
+  config = m3ae.m3ae_config(args.encoder, dtype=dtype, **encoder_overrides(args))
   params = jax.jit(lambda k: m3ae.init_m3ae_encoder(k, config, image_size, args.text_length))(jax.random.PRNGKey(0))
   rng = np.random.default_rng(0)
   images = jax.device_put(rng.integers(0, 256, (args.encoder_batch, image_size, image_size, 3), dtype=np.uint8))
   tokens = jax.device_put(rng.integers(1000, 5000, (args.encoder_batch, args.text_length)).astype(np.int32))
   padding = jax.device_put((np.arange(args.text_length)[None] >= 12).repeat(args.encoder_batch, 0).astype(np.float32))
   encode = jax.jit(lambda p, i, t, m: m3ae.encode_multiscale(p, i, t, m, config=config))
-  times = _time(lambda: encode(params, images, tokens, padding), args.warmup, args.repeats)
+  first, times = _time(lambda: encode(params, images, tokens, padding), args.warmup, args.repeats)
   out = encode(params, images, tokens, padding)
   median = statistics.median(times)
   return {
       "bench": "encoder", "model": args.encoder, "tiny": args.tiny, "image_size": image_size, "dtype": dtype,
       "batch": args.encoder_batch, "text_length": args.text_length, "feature_dim": int(out.shape[-1]),
       "finite": bool(jnp.all(jnp.isfinite(out))), "median_s": median, "images_per_s": args.encoder_batch / median,
-      "times_s": times,
+      "first_call_s": first, "times_s": times,
   }
 
 
 def bench_pretrain(args, dtype: str, softmax: str) -> dict:
-  overrides = {**TINY_ENCODER, **TINY_DECODER} if args.tiny else {}
-  config = m3ae.m3ae_config(args.encoder, dtype=dtype, **overrides)
+  config = m3ae.m3ae_config(args.encoder, dtype=dtype, **encoder_overrides(args, decoder=True))
   rng = np.random.default_rng(0)
   corpus = np.sort(rng.choice(m3ae.VOCAB_SIZE, args.corpus_vocabulary, replace=False)).astype(np.int32)
   objective = pretrain.m3ae_objective(config, corpus if softmax == "corpus" else None)
-  optimizer = pretrain.make_optimizer(pretrain.OptimizerConfig())
+  optimizer = pretrain_encoder.optimizer_for(pretrain_encoder.PretrainConfig())  # mjx-instruct pretrain's
 
   def text(batch):
     padding = (np.arange(args.text_length)[None] >= 24).repeat(batch, 0).astype(np.float32)
@@ -94,13 +104,13 @@ def bench_pretrain(args, dtype: str, softmax: str) -> dict:
         state["params"], state["opt_state"], batch, jax.random.PRNGKey(1))
     return state["metrics"]["loss"]
 
-  times = _time(run, args.warmup, args.repeats)
+  first, times = _time(run, args.warmup, args.repeats)
   median = statistics.median(times)
   return {
       "bench": "pretrain", "model": args.encoder, "tiny": args.tiny, "image_size": size, "dtype": dtype,
       "softmax": softmax, "vocabulary": args.corpus_vocabulary if softmax == "corpus" else m3ae.VOCAB_SIZE,
       "batch": args.pretrain_batch, "finite": bool(state["metrics"]["all_finite"] == 1.0), "median_s": median,
-      "steps_per_s": 1.0 / median, "times_s": times,
+      "steps_per_s": 1.0 / median, "first_call_s": first, "times_s": times,
   }
 
 
@@ -126,13 +136,13 @@ def bench_policy(args, dtype: str, feature_dim: int) -> dict:
     state["params"], state["opt_state"], state["metrics"] = step(state["params"], state["opt_state"], batch)
     return state["metrics"]["loss"]
 
-  times = _time(run, args.warmup, args.repeats)
+  first, times = _time(run, args.warmup, args.repeats)
   median = statistics.median(times)
   return {
       "bench": "policy", "tiny": args.tiny, "dtype": dtype, "batch": args.policy_batch, "context": args.context,
       "cameras": args.cameras, "feature_dim": feature_dim, "width": config.width, "depth": config.depth,
       "finite": bool(jnp.isfinite(state["metrics"]["loss"])), "median_s": median, "steps_per_s": 1.0 / median,
-      "windows_per_s": args.policy_batch / median, "times_s": times,
+      "windows_per_s": args.policy_batch / median, "first_call_s": first, "times_s": times,
   }
 
 
@@ -159,11 +169,13 @@ def main(argv=None):
   parser.add_argument("--skip-policy", action="store_true")
   parser.add_argument("--skip-pretrain", action="store_true")
   parser.add_argument("--tiny", action="store_true", help="tiny widths/depths, for a CPU smoke run")
+  parser.add_argument("--set", action="append", default=[], metavar="FIELD=INT",
+                      help="an integer M3AEConfig field (width, depth, heads, decoder_depth, ...), after --tiny")
   parser.add_argument("--json", default=None, help="write full results here")
   args = parser.parse_args(argv)
 
   device = jax.devices()[0]
-  encoder_config = m3ae.m3ae_config(args.encoder, **(TINY_ENCODER if args.tiny else {}))
+  encoder_config = m3ae.m3ae_config(args.encoder, **encoder_overrides(args))
   feature_dim = args.feature_dim or encoder_config.depth * encoder_config.width
   results = []
   for dtype in args.dtypes:
@@ -187,14 +199,16 @@ def main(argv=None):
     name = r.get("model", "") + (" (tiny)" if r["tiny"] else "")
     if r["bench"] == "encoder":
       print(f"encoder {name:>5} {r['image_size']:>4}px {r['dtype']:>8}  batch {r['batch']:>4}  "
-            f"{r['images_per_s']:10.1f} images/s  (median {r['median_s'] * 1e3:.1f} ms, finite={r['finite']})")
+            f"{r['images_per_s']:10.1f} images/s  (median {r['median_s'] * 1e3:.1f} ms, finite={r['finite']}, "
+            f"first call {r['first_call_s']:.1f} s)")
     elif r["bench"] == "pretrain":
       print(f"pretrain {name:>5} {r['image_size']:>4}px {r['dtype']:>8}  batch {r['batch']:>4}  softmax over "
             f"{r['vocabulary']:>5} ids  {r['steps_per_s']:8.2f} steps/s  (median {r['median_s'] * 1e3:.1f} ms, "
-            f"finite={r['finite']})")
+            f"finite={r['finite']}, first call {r['first_call_s']:.1f} s)")
     else:
       print(f"policy  d{r['width']}x{r['depth']} F={r['feature_dim']:>6} {r['dtype']:>8}  batch {r['batch']:>4}  "
-            f"{r['steps_per_s']:10.2f} steps/s   (median {r['median_s'] * 1e3:.1f} ms, finite={r['finite']})")
+            f"{r['steps_per_s']:10.2f} steps/s   (median {r['median_s'] * 1e3:.1f} ms, finite={r['finite']}, "
+            f"first call {r['first_call_s']:.1f} s)")
 
 
 if __name__ == "__main__":

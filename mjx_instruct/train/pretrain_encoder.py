@@ -29,6 +29,7 @@ import time
 import jax
 import numpy as np
 import orbax.checkpoint as ocp
+import optax
 from tqdm import tqdm
 
 from mjx_instruct.data import captions as captions_lib
@@ -205,6 +206,13 @@ def batch_at(data: CaptionData, config: PretrainConfig, step: int) -> dict:
                                  (data.text_tokens[texts], data.text_padding[texts]))
 
 
+def optimizer_for(config: PretrainConfig) -> optax.GradientTransformation:
+  """AdamW, warm-up then cosine decay over the run's steps, gradients clipped at global norm 1."""
+  return pretrain_lib.make_optimizer(pretrain_lib.OptimizerConfig(
+      learning_rate=config.learning_rate, warmup_steps=config.warmup_steps, total_steps=config.steps,
+      clip_grad_norm=1.0))
+
+
 def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | None = None, log=print,
                      deadline: float | None = None, progress: bool = True) -> dict | None:
   """Trains (or resumes) and probes; returns the summary also written to `out_dir/summary.json`.
@@ -229,9 +237,7 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
   objective = (pretrain_lib.clip_objective(config.clip_config()) if config.objective == "clip"
                else pretrain_lib.m3ae_objective(
                    config.m3ae_config(), None if config.full_vocabulary_softmax else data.vocabulary))
-  optimizer = pretrain_lib.make_optimizer(pretrain_lib.OptimizerConfig(
-      learning_rate=config.learning_rate, warmup_steps=config.warmup_steps, total_steps=config.steps,
-      clip_grad_norm=1.0))
+  optimizer = optimizer_for(config)
   rng = jax.random.PRNGKey(config.seed)
   params = objective.init(rng, batch_at(data, config, 0))
   state = {"params": params, "opt_state": optimizer.init(params)}

@@ -54,16 +54,6 @@ def decay_mask(params: Params) -> Params:
   return jax.tree_util.tree_map_with_path(lambda path, _: getattr(path[-1], "key", None) == "kernel", params)
 
 
-def clip_by_global_norm(max_norm: float) -> optax.GradientTransformation:
-  """optax.clip_by_global_norm on all gradients concatenated into one vector, unravelled again after.
-
-  The same clipping, and no state, so checkpoints keep their layout; but XLA's CPU compiler takes 3-4x
-  less time over a train step that clips this way than one that clips leaf by leaf (the tiny M3AE's
-  pretraining step 22 -> 6 s, at depth 6 51 -> 14 s, same run time: benchmarks/bench_optimizer_compile.py).
-  """
-  return optax.flatten(optax.clip_by_global_norm(max_norm))
-
-
 def make_optimizer(config: OptimizerConfig) -> optax.GradientTransformation:
   if config.total_steps > 0:
     schedule = optax.warmup_cosine_decay_schedule(
@@ -75,7 +65,7 @@ def make_optimizer(config: OptimizerConfig) -> optax.GradientTransformation:
   adamw = optax.adamw(schedule, b1=config.b1, b2=config.b2, weight_decay=config.weight_decay, mask=decay_mask)
   if config.clip_grad_norm is None:
     return adamw
-  return optax.chain(clip_by_global_norm(config.clip_grad_norm), adamw)
+  return optax.chain(optax.clip_by_global_norm(config.clip_grad_norm), adamw)
 
 
 def masked_patch_mse(pixels: jax.Array, target: jax.Array, masked: jax.Array) -> jax.Array:
@@ -193,7 +183,8 @@ def make_train_step(objective: Objective, optimizer: optax.GradientTransformatio
     (_, metrics), grads = jax.value_and_grad(objective.loss, has_aux=True)(params, batch, rng)
     updates, opt_state = optimizer.update(grads, opt_state, params)
     params = optax.apply_updates(params, updates)
-    finite = tfm.all_finite(grads) & jnp.isfinite(metrics["loss"])
+    checks = [jnp.all(jnp.isfinite(g)) for g in jax.tree.leaves(grads)] + [jnp.isfinite(metrics["loss"])]
+    finite = jnp.all(jnp.asarray(checks))
     metrics = dict(metrics, grad_norm=tfm.global_norm(grads), all_finite=finite.astype(jnp.float32))
     return params, opt_state, metrics
 

@@ -99,21 +99,8 @@ def capped_logit_scale(log_scale: jax.Array) -> jax.Array:
 
 
 def global_norm(tree) -> jax.Array:
-  """L2 norm over every leaf of a pytree."""
-  return jnp.sqrt(jnp.sum(jnp.square(_concatenated(tree))))
-
-
-def all_finite(tree) -> jax.Array:
-  """Whether every element of every leaf of a pytree is finite (bool scalar)."""
-  return jnp.all(jnp.isfinite(_concatenated(tree)))
-
-
-def _concatenated(tree) -> jax.Array:
-  """Every leaf, flattened, in one float32 vector. A reduction per leaf, joined after, makes XLA's CPU
-  compiler take several times longer over a train step than one reduction of this vector (the tiny
-  M3AE's pretraining step: 31 -> 12 s; benchmarks/bench_models.py times first calls)."""
-  leaves = [jnp.ravel(x).astype(jnp.float32) for x in jax.tree.leaves(tree)]
-  return jnp.concatenate(leaves) if leaves else jnp.zeros((0,), jnp.float32)
+  """L2 norm over every leaf of a pytree (optax renamed its helper across versions)."""
+  return jnp.sqrt(sum(jnp.sum(jnp.square(x.astype(jnp.float32))) for x in jax.tree.leaves(tree)))
 
 
 def select_layers(depth: int, selection: str) -> tuple[int, ...]:

@@ -73,7 +73,7 @@ def make_optimizer(config: OptimConfig, steps: int) -> optax.GradientTransformat
                       weight_decay=config.weight_decay, mask=pretrain_lib.decay_mask)
   if config.clip_grad_norm <= 0:
     return adamw
-  return optax.chain(pretrain_lib.clip_by_global_norm(config.clip_grad_norm), adamw)
+  return optax.chain(optax.clip_by_global_norm(config.clip_grad_norm), adamw)
 
 
 def init_state(model: BCModel, optimizer: optax.GradientTransformation, rng: jax.Array,
@@ -114,7 +114,8 @@ def make_train_step(model: BCModel, optimizer: optax.GradientTransformation, con
     (_, metrics), grads = grad_fn(state.params)
     updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
-    finite = jnp.isfinite(metrics["loss"]) & tfm.all_finite(grads)
+    finite = jnp.isfinite(metrics["loss"]) & jnp.all(jnp.asarray([jnp.all(jnp.isfinite(g))
+                                                                   for g in jax.tree.leaves(grads)]))
     keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(finite, n, o), new, old)
     new_state = TrainState(step=state.step + 1, params=keep(params, state.params), frozen=state.frozen,
                            opt_state=keep(opt_state, state.opt_state))

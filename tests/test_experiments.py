@@ -39,6 +39,15 @@ def test_every_script_is_listed_and_cells_are_unique():
       assert all(c.method in common.METHODS for c in cells)
 
 
+def test_e5_has_the_single_paraphrase_control_for_instructrl_only():
+  from experiments import e5_tuned_instructions as e5
+  cells = e5.cells(common.SCALES["gpu"], (0,))
+  control = [c for c in cells if c.demos.instructions == "default_first"]
+  assert [(c.method, c.train_tasks) for c in control] == [("InstructRL", (t,)) for t in e5.TASKS]
+  assert {c.column for c in control} == {f"{t} Default, 1st paraphrase only" for t in e5.TASKS}
+  assert not any(e5.CONTROL[1] in column for row in e5.EXPERIMENT.paper.values() for column in row)
+
+
 @pytest.mark.parametrize("scale", ["gpu", "cpu"])
 def test_cells_that_would_train_the_same_policy_are_found(scale):
   ctx = common.Context(out="unused", cache="unused", scale=common.SCALES[scale], deadline=0)

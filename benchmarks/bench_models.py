@@ -173,6 +173,10 @@ def main(argv=None):
                       help="an integer M3AEConfig field (width, depth, heads, decoder_depth, ...), after --tiny")
   parser.add_argument("--json", default=None, help="write full results here")
   args = parser.parse_args(argv)
+  for item in args.set:
+    field, _, value = item.partition("=")
+    if not value.isdigit() or field not in m3ae.M3AEConfig.__dataclass_fields__:
+      parser.error(f"--set {item!r}: expected FIELD=INT with an M3AEConfig field, e.g. --set depth=6")
 
   device = jax.devices()[0]
   encoder_config = m3ae.m3ae_config(args.encoder, **encoder_overrides(args))

@@ -43,7 +43,15 @@ TINY_POLICY = dict(width=64, depth=2, heads=2)
 def encoder_overrides(args, decoder: bool = False) -> dict:
   """M3AEConfig fields: --tiny's sizes, then each --set."""
   tiny = {**TINY_ENCODER, **(TINY_DECODER if decoder else {})} if args.tiny else {}
-  return {**tiny, **{k: int(v) for k, v in (item.split("=", 1) for item in args.set)}}
+  return {**tiny, **dict(args.set)}
+
+
+def config_field(item: str) -> tuple[str, int]:
+  """--set's FIELD=INT -> (field, value), refused unless FIELD is an M3AEConfig field."""
+  field, _, value = item.partition("=")
+  if not value.isdigit() or field not in m3ae.M3AEConfig.__dataclass_fields__:
+    raise argparse.ArgumentTypeError(f"{item!r}: expected FIELD=INT with an M3AEConfig field, e.g. --set depth=6")
+  return field, int(value)
 
 
 def _time(fn, warmup: int, repeats: int) -> tuple[float, list[float]]:
@@ -169,14 +177,10 @@ def main(argv=None):
   parser.add_argument("--skip-policy", action="store_true")
   parser.add_argument("--skip-pretrain", action="store_true")
   parser.add_argument("--tiny", action="store_true", help="tiny widths/depths, for a CPU smoke run")
-  parser.add_argument("--set", action="append", default=[], metavar="FIELD=INT",
+  parser.add_argument("--set", action="append", default=[], metavar="FIELD=INT", type=config_field,
                       help="an integer M3AEConfig field (width, depth, heads, decoder_depth, ...), after --tiny")
   parser.add_argument("--json", default=None, help="write full results here")
   args = parser.parse_args(argv)
-  for item in args.set:
-    field, _, value = item.partition("=")
-    if not value.isdigit() or field not in m3ae.M3AEConfig.__dataclass_fields__:
-      parser.error(f"--set {item!r}: expected FIELD=INT with an M3AEConfig field, e.g. --set depth=6")
 
   device = jax.devices()[0]
   encoder_config = m3ae.m3ae_config(args.encoder, **encoder_overrides(args))

@@ -253,7 +253,9 @@ def main(argv=None) -> int:
   p.add_argument("--holdout-paraphrases", action="append", metavar="TASK:IDS",
                  help="paraphrase indices for the unseen_paraphrase split, e.g. push_buttons:2 (repeatable)")
   p.add_argument("--max-attempts", type=int, default=50, help="rollout batches per chunk before giving up")
-  p.add_argument("--instructions", default="default", choices=("default", "default_first", "tuned_short", "tuned_long"),
+  # tasks.base.INSTRUCTION_STYLES, spelt out: building the parser imports no jax (tests keep the two equal).
+  p.add_argument("--instructions", default="default",
+                 choices=("default", "default_first", "tuned_short", "tuned_long"),
                  help="instruction templates: RLBench's (default_first: only their first paraphrase), "
                       "or the paper's step-by-step tuned ones")
   p.set_defaults(func=_cmd_demos)

@@ -166,7 +166,8 @@ def test_tasks_compiled_ahead_in_threads_report_like_one_at_a_time():
   in task order. (The second pass compiles from the persistent cache that conftest turns on.)"""
   specs = runner.reference_specs()
   tasks = ["push_button", TASK]
-  config = ev.EvalConfig(episodes=16, batch=16, seed=3)  # the batch of the scripted fixture, whose compiled rollout it reuses
+  # The scripted fixture's batch and seed: reach_target's compiled rollout then comes from the persistent cache.
+  config = ev.EvalConfig(episodes=16, batch=16, seed=3)
   one = runner.evaluate_agents(specs, tasks, config, log=lambda *a: None)
   threaded = runner.evaluate_agents(specs, tasks, config, compile_workers=2, log=lambda *a: None)
   for name in specs:

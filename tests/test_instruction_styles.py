@@ -3,9 +3,11 @@ paraphrase alone, selectable per env and per dataset."""
 
 import pytest
 
+from mjx_instruct import cli
 from mjx_instruct.data import demos
 from mjx_instruct.tasks import env as env_lib
 from mjx_instruct.tasks import registry
+from mjx_instruct.tasks.base import INSTRUCTION_STYLES
 
 
 @pytest.mark.parametrize("name", registry.tasks_with_tuned_instructions())
@@ -47,3 +49,13 @@ def test_env_and_dataset_config_select_the_style():
   assert "instructions" not in demos.DemoConfig(tasks=("push_buttons",), per_task=1).to_json()
   assert demos.DemoConfig(tasks=("push_buttons",), per_task=1, instructions="tuned_long").to_json()[
       "instructions"] == "tuned_long"
+
+
+def test_the_demos_command_offers_every_style():
+  for style in INSTRUCTION_STYLES:  # argparse checks the choice before --help exits
+    with pytest.raises(SystemExit) as exit_:
+      cli.main(["demos", "--instructions", style, "--help"])
+    assert exit_.value.code == 0, style
+  with pytest.raises(SystemExit) as exit_:
+    cli.main(["demos", "--instructions", "tuned", "--help"])
+  assert exit_.value.code == 2

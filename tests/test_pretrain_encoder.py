@@ -63,6 +63,15 @@ def test_max_objects_limits_the_pretraining_scenes():
   assert not holds_relation(dataclasses.replace(TINY, scenes=16, max_objects=1)).any()
 
 
+def test_texts_cut_to_the_token_length_are_counted_and_reported():
+  from mjx_instruct.data.tokenizer import Tokenizer
+  config = dataclasses.replace(TINY, scenes=16)
+  counted = pretrain_lib.make_caption_data(config, Tokenizer(length=12), scene()).truncated
+  assert counted["captions"] > 0 and counted["corpus"] > 0 and counted["longest"] > 12
+  whole = pretrain_lib.make_caption_data(config, Tokenizer(length=counted["longest"]), scene()).truncated
+  assert whole == {"captions": 0, "corpus": 0, "longest": counted["longest"]}
+
+
 def test_instruction_corpus_holds_task_instructions():
   corpus = captions.instruction_corpus()
   assert "push the maroon button" in corpus and len(corpus) == len(set(corpus)) > 100
@@ -74,6 +83,7 @@ def test_resumed_pretraining_equals_uninterrupted_and_config_is_guarded(tmp_path
   assert pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "staged"), stop_after=2, log=logged.append,
                                        progress=False) is None
   assert any(m.startswith("pretrain step 2/4: ") and "text_loss" in m for m in logged), logged
+  assert any(m.startswith("cut to text_length=32 tokens: ") for m in logged), logged  # the corpus' longest need 39
   staged = pretrain_lib.pretrain_encoder(TINY, str(tmp_path / "staged"), log=lambda *_: None)
   _, a = pretrain_lib.load_encoder(str(tmp_path / "whole"))
   _, b = pretrain_lib.load_encoder(str(tmp_path / "staged"))

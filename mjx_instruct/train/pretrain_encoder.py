@@ -180,6 +180,7 @@ class CaptionData:
   padding: np.ndarray       # float32 [N * ncam, L]
   text_tokens: np.ndarray   # int32 [M, L] text-only corpus
   text_padding: np.ndarray
+  truncated: dict           # {"captions" | "corpus": texts longer than L, "longest": tokens the longest needs}
 
   @property
   def vocabulary(self) -> np.ndarray:
@@ -192,9 +193,15 @@ def make_caption_data(config: PretrainConfig, tokenizer: Tokenizer, scene: capti
   texts = [captions_lib.caption(layouts, i, text_rng) for i in range(config.scenes)]
   tokens, padding = tokenizer(texts)
   ncam = images.shape[1]
-  corpus_tokens, corpus_padding = tokenizer(captions_lib.instruction_corpus() + texts)
+  corpus = captions_lib.instruction_corpus()
+  corpus_tokens, corpus_padding = tokenizer(corpus + texts)
+  caption_counts, corpus_counts = tokenizer.token_counts(texts), tokenizer.token_counts(corpus)
+  truncated = {"captions": int((caption_counts > tokenizer.length).sum()),
+               "corpus": int((corpus_counts > tokenizer.length).sum()),
+               "longest": int(max(caption_counts.max(initial=0), corpus_counts.max(initial=0)))}
   return CaptionData(images=images.reshape((-1,) + images.shape[2:]), tokens=np.repeat(tokens, ncam, axis=0),
-                     padding=np.repeat(padding, ncam, axis=0), text_tokens=corpus_tokens, text_padding=corpus_padding)
+                     padding=np.repeat(padding, ncam, axis=0), text_tokens=corpus_tokens, text_padding=corpus_padding,
+                     truncated=truncated)
 
 
 def batch_at(data: CaptionData, config: PretrainConfig, step: int) -> dict:
@@ -233,6 +240,10 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
   data = make_caption_data(config, tokenizer, scene)
   log(f"rendered {config.scenes} scenes x {len(scene.config.cameras)} cameras in {time.perf_counter() - t0:.1f} s; "
       f"{len(data.text_tokens)} text-only sentences")
+  if data.truncated["captions"] or data.truncated["corpus"]:
+    log(f"cut to text_length={config.text_length} tokens: {data.truncated['captions']} of {config.scenes} captions "
+        f"and {data.truncated['corpus']} instruction-corpus sentences (the longest needs {data.truncated['longest']}); "
+        f"--set text_length={data.truncated['longest']} keeps every text whole")
 
   objective = (pretrain_lib.clip_objective(config.clip_config()) if config.objective == "clip"
                else pretrain_lib.m3ae_objective(
@@ -289,7 +300,8 @@ def pretrain_encoder(config: PretrainConfig, out_dir: str, stop_after: int | Non
     checkpointer.save(encoder_dir, encoder_params)
     checkpointer.wait_until_finished()
   accuracies = probe(config, encoder_params, scene)
-  summary = {"steps": config.steps, "probe": accuracies, "config": dataclasses.asdict(config)}
+  summary = {"steps": config.steps, "probe": accuracies, "config": dataclasses.asdict(config),
+             "truncated_texts": data.truncated}
   if config.objective == "m3ae":
     summary["grounding"] = caption_grounding(config, params, scene, tokenizer, data.vocabulary)
   with open(os.path.join(out_dir, "summary.json"), "w") as f:

@@ -51,6 +51,10 @@ def main():
     benv = env_lib.BatchedEnv(env, batch)
     state = jax.jit(benv.reset)(jax.random.PRNGKey(0))
     row = {"task": args.task, "batch": batch, "device": device.device_kind, "platform": device.platform}
+
+    def record(key, value):  # printed as measured, so a run cut off by a time limit still reports
+      row[key] = value
+      print(f"batch {batch}: {key} = {value:,.1f}", flush=True)
     if "physics" not in args.skip:
       mx = env.scene.mjx_model
 
@@ -60,12 +64,12 @@ def main():
                             length=args.physics_steps)[0]
 
       seconds = _median_seconds(physics, state.data, args.repeats)
-      row["physics_env_steps_per_s"] = batch * args.physics_steps / seconds
+      record("physics_env_steps_per_s", batch * args.physics_steps / seconds)
     if "macro" not in args.skip:
       step = jax.jit(benv.step)
       actions = state.info["expert_actions"][:, 0]
       seconds = _median_seconds(lambda s: step(s, actions), state, args.repeats)
-      row["macro_steps_per_s"] = batch / seconds
+      record("macro_steps_per_s", batch / seconds)
       row["substeps_per_macro_step"] = env.config.controller.substeps
     if "render" not in args.skip:
       for size in args.size:
@@ -73,7 +77,7 @@ def main():
         render = jax.jit(jax.vmap(renderer.render))
         rgba = state.info["episode"].geom_rgba
         seconds = _median_seconds(lambda d: render(d, rgba), state.data, args.repeats)
-        row[f"images_per_s_{size}px"] = batch * len(DEFAULT_CAMERAS) / seconds
+        record(f"images_per_s_{size}px", batch * len(DEFAULT_CAMERAS) / seconds)
     rows.append(row)
     print(json.dumps(row), flush=True)
     if args.out:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import mjx_instruct  # noqa: F401  (sets the XLA CPU flags before jax loads)
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -103,10 +104,20 @@ def pooled_features(encode, params: dict, images: np.ndarray, batch: int,
 
 
 def probe_task(task: str, encoder_dir: str, scenes: int = 900, train_sizes: tuple[int, ...] = (100, 600),
-               batch: int = 100, seed: int = 0, variation: int = 0, instruction: bool = False, log=print) -> dict:
+               batch: int = 100, seed: int = 0, variation: int = 0, instruction: bool = False,
+               image_size: int | None = None, log=print) -> dict:
   """Held-out localisation error (cm) per encoder, pooling and training-set size; the last third of the
-  scenes is the test set. instruction: encode each image jointly with the variation's first instruction."""
+  scenes is the test set. instruction: encode each image jointly with the variation's first instruction.
+  image_size: render and encode at this size instead of the encoder's pretraining size (the encoder's
+  positions are sin-cos of the patch grid, so any multiple of its patch size runs; a larger grid puts
+  the pretrained weights on positions they never saw, which random init does not mind)."""
   config, encoder = load_m3ae(encoder_dir)
+  if image_size is not None:
+    patch = config.m3ae_config().patch_size
+    if image_size % patch:
+      raise ValueError(f"image size {image_size} is not a multiple of the encoder's {patch} px patches; pass a "
+                       f"multiple of {patch}")
+    config = dataclasses.replace(config, image_size=image_size)
   test_start = scenes - scenes // 3
   if max(train_sizes) > test_start or min(train_sizes) < 8:
     raise ValueError(f"train sizes {train_sizes} must lie in 8..{test_start} (the first two thirds of "
@@ -201,6 +212,8 @@ def main(argv=None) -> int:
   parser.add_argument("--train-sizes", default="100,600", help="comma-separated training-set sizes")
   parser.add_argument("--batch", type=int, default=100)
   parser.add_argument("--variation", type=int, default=0, help="every scene is of this variation")
+  parser.add_argument("--image-size", type=int,
+                      help="render and encode at this size (default: the encoder's pretraining size)")
   parser.add_argument("--instruction", action="store_true",
                       help="encode each image jointly with the variation's first instruction (the policy's input)")
   args, encoder = parse_probe_args(parser, argv)
@@ -208,7 +221,7 @@ def main(argv=None) -> int:
   results = []
   for task in args.tasks.split(","):
     results.append(probe_task(task, encoder, args.scenes, sizes, args.batch, args.seed, args.variation,
-                              args.instruction))
+                              args.instruction, args.image_size))
     print(markdown(results[-1]), flush=True)
   write_results(args.json, results)
   return 0

@@ -250,6 +250,13 @@ def test_localisation_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):
   assert result["instruction"] is None and "reach" in joint["instruction"]
   assert list(joint["baseline_cm"].values()) == list(result["baseline_cm"].values())
   assert list(joint["error_cm"]["pretrained/mean"].values()) != list(result["error_cm"]["pretrained/mean"].values())
+  # At 32 px the 16 px encoder sees 4 x 4 patches, so the 4 x 4 grid fits too; sizes off the patch grid are refused.
+  larger = localisation_probe.probe_task("reach_target", result["encoder"], scenes=30, train_sizes=(8, 20),
+                                         batch=10, image_size=32, log=lambda *_: None)
+  assert larger["image_size"] == 32 and "random_init/grid4" in larger["error_cm"]
+  assert list(larger["baseline_cm"].values()) == list(result["baseline_cm"].values())  # the same scenes
+  with pytest.raises(ValueError, match="multiple of 8"):
+    localisation_probe.probe_task("reach_target", result["encoder"], scenes=30, train_sizes=(8, 20), image_size=20)
 
 
 def test_instruction_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):

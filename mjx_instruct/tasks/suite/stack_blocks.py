@@ -3,7 +3,8 @@
 Four target cubes and four distractors (5 cm) around a 7.5 cm target square, resampled at least
 10 cm apart; all distractors share one random other colour. Variations: 20 colours x n in {2, 3, 4}
 = 60, as RLBench (the paper's table says 90). Success: at least n target cubes in the column
-(+-2.5 cm, up to 20 cm) above the square, and nothing grasped.
+(+-2.5 cm, up to 20 cm) above the square, and nothing grasped. The expert stacks the target cubes
+nearest the square first; RLBench's takes them in index order, which the images do not show.
 """
 
 import jax
@@ -25,8 +26,8 @@ STACK_SIZES = (2, 3, 4)
 
 @struct.dataclass
 class StackState:
-  blocks: jax.Array     # (4, 3) target cube centres at reset
-  yaws: jax.Array       # (4,)
+  blocks: jax.Array     # (4, 3) target cube centres at reset, nearest the square first
+  yaws: jax.Array       # (4,) their yaws, in the same order
   square: jax.Array     # (3,) target square centre on the table
   count: jax.Array      # () int32 blocks to stack
 
@@ -85,10 +86,14 @@ class StackBlocks(Task):
     rgb = jnp.asarray(colors.COLOR_RGB)[jnp.array([colour] * 4 + [distractor] * 4)]
     rgba = init.geom_rgba.at[jnp.array([self.scene.geom_id(c) for c in TARGETS + DISTRACTORS]), :3].set(rgb)
     square3 = jnp.append(square, TABLE_Z + 0.0005)
+    # The four target cubes look alike, so the order the expert takes them in must be one a policy can
+    # see: nearest the square first. (RLBench takes them in index order, which no image reveals: a
+    # policy cloning it is asked to average over the cubes.)
+    order = jnp.argsort(jnp.linalg.norm(cubes[:4] - square, axis=1))
     return init.replace(
         qpos=qpos, geom_rgba=rgba, body_pos=init.body_pos.at[self.scene.body_id("square")].set(square3),
-        task=StackState(blocks=jnp.concatenate([cubes[:4], jnp.full((4, 1), TABLE_Z + CUBE_HALF)], axis=1),
-                        yaws=yaw[:4], square=square3, count=jnp.asarray(STACK_SIZES)[size].astype(jnp.int32)))
+        task=StackState(blocks=jnp.concatenate([cubes[order], jnp.full((4, 1), TABLE_Z + CUBE_HALF)], axis=1),
+                        yaws=yaw[order], square=square3, count=jnp.asarray(STACK_SIZES)[size].astype(jnp.int32)))
 
   def evaluate(self, d, episode):
     s = episode.task

@@ -43,6 +43,9 @@ def test_hung_mugs_stay_on_their_spokes_off_the_table_and_come_to_rest():
   mugs = [env.scene.body_id(m) for m in place_cups.MUGS]
   height = np.asarray(final.data.xpos[:, mugs, 2])[three] - TABLE_Z
   assert np.all(height > 0.05)
-  first = env.scene.joint_dof(place_cups.MUGS[0])
-  speed = np.linalg.norm(np.asarray(final.data.qvel[:, first:first + 3])[three], axis=-1)
+  # The first mug hung is the one nearest the tree's post.
+  s = start.info["episode"].task
+  nearest = np.argmin(np.linalg.norm(np.asarray(s.mugs[:, :, :2] - s.spoke_root[:, :1, :2]), axis=-1), axis=1)
+  first = np.array([env.scene.joint_dof(place_cups.MUGS[k]) for k in nearest])[:, None] + np.arange(3)
+  speed = np.linalg.norm(np.take_along_axis(np.asarray(final.data.qvel), first, axis=1)[three], axis=-1)
   assert np.all(speed < 0.02)

@@ -23,12 +23,18 @@ def first_cup_only(env, start):
 
 @rollout_test("stack_cups")
 def test_one_cup_nested_is_not_enough_and_stays_nested():
-  """Stop after the first cup: it stands on the base cup's floor, upright, and the task is not done."""
+  """Stop after the first cup, the one nearer the base cup: it stands on the base cup's floor, upright,
+  the other is where it was, and the task is not done."""
   env, start, final = outcome("stack_cups", first_cup_only)
   assert not np.any(np.asarray(final.info["success"]))
-  base, cup1 = (env.scene.body_id(c) for c in stack_cups.CUPS[:2])
-  offset = np.asarray(final.data.xpos[:, cup1] - final.data.xpos[:, base])
+  cups = np.asarray(start.info["episode"].task.cups)
+  nearer = 1 + np.argmin(np.linalg.norm(cups[:, 1:, :2] - cups[:, :1, :2], axis=-1), axis=1)
+  assert len(set(nearer)) == 2  # both cups come first somewhere among these starts
+  rows = np.arange(len(cups))
+  bodies = np.asarray(final.data.xpos[:, [env.scene.body_id(c) for c in stack_cups.CUPS]])
+  offset = bodies[rows, nearer] - bodies[:, 0]
   assert np.all(np.linalg.norm(offset[:, :2], axis=-1) < 0.005)
   np.testing.assert_allclose(offset[:, 2], pick_up_cup.NEST_STEP, atol=0.002)
-  quat = np.asarray(final.data.xquat[:, cup1])
+  np.testing.assert_allclose(bodies[rows, 3 - nearer, :2], cups[rows, 3 - nearer, :2], atol=0.005)
+  quat = np.asarray(final.data.xquat[:, [env.scene.body_id(c) for c in stack_cups.CUPS]])[rows, nearer]
   assert np.all(1 - 2 * (quat[:, 1] ** 2 + quat[:, 2] ** 2) > np.cos(np.radians(3)))

@@ -16,8 +16,9 @@ mugs never touch each other. The expert takes each mug by a wall away from its h
 that keeps the wrist's yaw small), lifts it over the tree while turning it so that its handle
 faces the spoke and the hole's axis runs along it, lowers the hole onto the spoke's axis 3 cm beyond its
 tip, slides it along the spoke to 5.5 cm from the post's axis, 4 mm above resting, lets go (the
-mug drops onto the spoke and swings to hang tilted) and backs off upwards. Mug k goes to spoke
-k: the two low ones, then the high one, so the hand never reaches over a hanging mug.
+mug drops onto the spoke and swings to hang tilted) and backs off upwards. It takes the mugs
+nearest the tree's post first (they look alike: index order would be invisible) and fills the two
+low spokes, then the high one, so the hand never reaches over a hanging mug.
 Differences from RLBench: the success test counts hanging mugs rather than asking mug k to hang
 on spoke k (the mugs look alike, so no instruction can say which is which); RLBench's test is
 a 7 mm thin region along each spoke. The occupied spoke 3 and its mug are visual only. The mugs
@@ -262,9 +263,12 @@ class PlaceCups(Task):
 
   def expert(self, episode):
     s = episode.task
+    # The mugs look alike, so the expert takes them in an order the scene shows: nearest the tree's
+    # post first (the spoke roots lie on its axis).
+    order = jnp.argsort(jnp.linalg.norm(s.mugs[:, :2] - s.spoke_root[0, :2], axis=1))
     steps = []
-    for k in range(len(MUGS)):
-      steps += hang_mug(s.mugs[k], s.mug_yaw[k], s.spoke_root[k], s.spoke_dir[k])
+    for spoke, mug in enumerate(order):
+      steps += hang_mug(s.mugs[mug], s.mug_yaw[mug], s.spoke_root[spoke], s.spoke_dir[spoke])
     plan = pad_plan(steps[:-1], self.max_steps)
     # Stop after the last mug that this variation asks for is let go.
     last = STEPS_PER_MUG * (episode.variation + 1) - 2

@@ -3,16 +3,19 @@
 A static board (42 x 42 x 2.2 cm, 8 x 8 squares of 4.8 cm) in front of the robot, and 24 checkers (Ø3.6 x 0.7 cm
 discs, red on the robot's side, black on the far side), 12 a side on the dark squares of the three rows nearest
 each edge. Each episode, 1 to 3 of them (chosen at random) lie off the board, in a row 4.5 cm apart on the table
-to its right. Variations: 3, the number of checkers to restore (1, 2 or 3). Success: each of the 24 checkers is in
-its own 2 x 2 x 1 cm region on its starting square, and nothing is grasped.
+to its right. Variations: 3, the number of checkers to restore (1, 2 or 3). Success: every starting square holds a
+checker of its colour in a 2 x 2 x 1 cm region on it, and nothing is grasped.
 
-The expert, for each checker off the board: comes 9 cm above it, goes down and grasps it, lifts it, carries it
-over its square, lowers it onto the board and lets go, and rises again.
+The expert, for each checker off the board from the one nearest the robot: comes 9 cm above it, goes down and
+grasps it, lifts it, carries it over the first emptied square in board order, lowers it onto the board and lets
+go, and rises again.
 Differences from RLBench: only three checkers are simulated bodies (the ones to restore, and the rest of the
 three on their squares, chosen at random each episode); the other 21 are drawn-only fixtures on their squares,
 which cannot be knocked away (24 free discs would cost MJX far more contact pairs). The discs are drawn as
 cylinders and collide as inscribed square boxes, with each other, the board, the table and the gripper. RLBench
 picks the displaced checkers' positions on the table at random; here they lie in one row beside the board.
+RLBench asks each checker back onto its own square, though two of one colour look alike; here either may take
+either square.
 """
 
 import jax
@@ -78,6 +81,7 @@ def _static_checker_xml(name: str) -> str:
 class CheckersState:
   start: jax.Array  # (MOVABLE, 3) the simulated checkers' centres at reset
   home: jax.Array   # (MOVABLE, 3) their starting squares' centres
+  red: jax.Array    # (MOVABLE,) bool: the checker (and its square) is red, else black
   count: jax.Array  # () int32 how many of them start off the board
 
 
@@ -128,8 +132,14 @@ class SetupCheckers(Task):
 
   def sample(self, rng, variation, init):
     squares = jax.random.permutation(rng, len(HOMES))   # the first MOVABLE squares' checkers are simulated
-    homes = jnp.asarray(HOMES)[squares]
     count = (variation + 1).astype(jnp.int32)
+    # The checkers in the off-board row, from the one nearest the robot, go to the emptied squares in
+    # board order (row, then column): a pairing the scene shows, where a random one would ask a policy
+    # to average over the squares.
+    board_order = jnp.asarray(HOME_SQUARES[:, 0] * 8 + HOME_SQUARES[:, 1])[squares[:MOVABLE]]
+    off_first = jnp.argsort(jnp.where(jnp.arange(MOVABLE) < count, board_order, 100 + jnp.arange(MOVABLE)))
+    squares = squares.at[:MOVABLE].set(squares[:MOVABLE][off_first])
+    homes = jnp.asarray(HOMES)[squares]
     off_board = jnp.stack([BOARD_CENTER[0] + (jnp.arange(MOVABLE) - 1) * OFF_BOARD_SPACING,
                            jnp.full(MOVABLE, OFF_BOARD_Y), jnp.full(MOVABLE, TABLE_Z + CHECKER_HALF_Z)], axis=1)
     start = jnp.where((jnp.arange(MOVABLE) < count)[:, None], off_board, homes[:MOVABLE])
@@ -142,11 +152,16 @@ class SetupCheckers(Task):
     red = jnp.asarray(HOME_SQUARES[:, 0] < 4)[squares]
     rgba = episode.geom_rgba.at[self._discs, :3].set(jnp.where(red[:, None], jnp.array(RED), jnp.array(BLACK)))
     return episode.replace(qpos=qpos, geom_rgba=rgba,
-                           task=CheckersState(start=start, home=homes[:MOVABLE], count=count))
+                           task=CheckersState(start=start, home=homes[:MOVABLE], red=red[:MOVABLE], count=count))
 
   def evaluate(self, d, episode):
     s = episode.task
-    placed = jnp.all(jnp.abs(d.xpos[self._checkers] - s.home) <= jnp.asarray(REGION_HALF))
+    # Every simulated checker's square holds one of its colour: checkers of a colour look alike, so
+    # which of them fills which square is no part of the instruction. Regions are disjoint, so the
+    # three squares need three different checkers.
+    in_region = jnp.all(jnp.abs(d.xpos[self._checkers][:, None] - s.home[None]) <= jnp.asarray(REGION_HALF), axis=-1)
+    same_colour = s.red[:, None] == s.red[None]
+    placed = jnp.all(jnp.any(in_region & same_colour, axis=0))
     return placed & (self.attached_body(d) < 0), episode
 
   def expert(self, episode):

@@ -6,9 +6,9 @@ other colours. Variations: the 20 RLBench colours (the paper's table says "3x30"
 Success: both other cups stand in the cylinder (radius 2 cm, 10 cm tall) up from the base cup's
 bottom, i.e. nested in it, and nothing is grasped.
 
-The expert takes each of the two cups by a wall, lifts it 22 cm, carries it over the base cup
-and lowers it in (the second one into the first), releasing it 5 mm above where it nests, then
-moves straight up before going for the next cup.
+The expert takes each of the two cups by a wall (the one nearer the base cup first), lifts it
+22 cm, carries it over the base cup and lowers it in (the second one into the first), releasing it
+5 mm above where it nests, then moves straight up before going for the next cup.
 Differences from RLBench: cups stand farther apart (RLBench: 5 cm) so the outer finger never
 touches a neighbour, and the scene keeps only the nearest 24 box pairs per substep. Cups meet
 floor to floor only (their walls touch just the gripper, which keeps the contact pairs few): a
@@ -89,8 +89,11 @@ class StackCups(Task):
 
   def expert(self, episode):
     cups = episode.task.cups
+    # The two cups differ only in random colours that the instruction does not name, so the expert
+    # takes them in an order the scene shows: the one nearer the base cup first.
+    others = cups[1:][jnp.argsort(jnp.linalg.norm(cups[1:, :2] - cups[0, :2], axis=1))]
     steps = []
-    for level, cup in enumerate((cups[1], cups[2]), start=1):
+    for level, cup in enumerate(others, start=1):
       grasp, yaw = rim_grasp(cup, jnp.float32(0.0), cups[0])
       # Where the TCP holds the cup when it nests `level` steps up in the base cup, 5 mm higher.
       place = grasp - cup + cups[0] + jnp.array([0.0, 0.0, level * NEST_STEP + 0.005])

@@ -1,3 +1,8 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_instruct.tasks import env as env_lib
 from task_harness import task_tests
 
 
@@ -13,10 +18,6 @@ test_expert, test_wrong_behaviour, test_instructions = task_tests("stack_blocks"
 
 def test_expert_takes_the_cubes_nearest_the_square_first():
   """The target cubes look alike, so the expert's order must be one the scene shows: by distance to the square."""
-  import jax
-  import jax.numpy as jnp
-  import numpy as np
-  from mjx_instruct.tasks import env as env_lib
   env = env_lib.make("stack_blocks", image_size=16)
   batch = 16
   start = jax.jit(env_lib.BatchedEnv(env, batch).reset)(jax.random.PRNGKey(0), jnp.arange(batch, dtype=jnp.int32))

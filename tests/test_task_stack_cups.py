@@ -31,10 +31,11 @@ def test_one_cup_nested_is_not_enough_and_stays_nested():
   nearer = 1 + np.argmin(np.linalg.norm(cups[:, 1:, :2] - cups[:, :1, :2], axis=-1), axis=1)
   assert len(set(nearer)) == 2  # both cups come first somewhere among these starts
   rows = np.arange(len(cups))
-  bodies = np.asarray(final.data.xpos[:, [env.scene.body_id(c) for c in stack_cups.CUPS]])
+  ids = [env.scene.body_id(c) for c in stack_cups.CUPS]
+  bodies = np.asarray(final.data.xpos[:, ids])
   offset = bodies[rows, nearer] - bodies[:, 0]
   assert np.all(np.linalg.norm(offset[:, :2], axis=-1) < 0.005)
   np.testing.assert_allclose(offset[:, 2], pick_up_cup.NEST_STEP, atol=0.002)
   np.testing.assert_allclose(bodies[rows, 3 - nearer, :2], cups[rows, 3 - nearer, :2], atol=0.005)
-  quat = np.asarray(final.data.xquat[:, [env.scene.body_id(c) for c in stack_cups.CUPS]])[rows, nearer]
+  quat = np.asarray(final.data.xquat[:, ids])[rows, nearer]
   assert np.all(1 - 2 * (quat[:, 1] ** 2 + quat[:, 2] ** 2) > np.cos(np.radians(3)))

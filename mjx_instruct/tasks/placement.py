@@ -39,3 +39,13 @@ def sample_distinct(rng, count: int, num_choices: int, exclude):
   excluded = jnp.any(jnp.arange(num_choices)[:, None] == jnp.atleast_1d(exclude)[None, :], axis=1)
   scores = jnp.where(excluded, -1.0, scores)
   return jnp.argsort(-scores)[:count]
+
+
+def nearest_first(points, reference):
+  """Indices ordering (n, 2+) points by their distance on the table (xy) to `reference`, nearest first.
+
+  An expert choosing among objects that look alike must take them in an order the scene shows; index
+  order is invisible in the images, so a policy cloning it would be asked to average over the objects.
+  """
+  points, reference = jnp.asarray(points), jnp.asarray(reference)
+  return jnp.argsort(jnp.linalg.norm(points[:, :2] - reference[:2], axis=1))

@@ -263,9 +263,7 @@ class PlaceCups(Task):
 
   def expert(self, episode):
     s = episode.task
-    # The mugs look alike, so the expert takes them in an order the scene shows: nearest the tree's
-    # post first (the spoke roots lie on its axis).
-    order = jnp.argsort(jnp.linalg.norm(s.mugs[:, :2] - s.spoke_root[0, :2], axis=1))
+    order = placement.nearest_first(s.mugs, s.spoke_root[0])  # the mugs look alike; the roots lie on the post's axis
     steps = []
     for spoke, mug in enumerate(order):
       steps += hang_mug(s.mugs[mug], s.mug_yaw[mug], s.spoke_root[spoke], s.spoke_dir[spoke])

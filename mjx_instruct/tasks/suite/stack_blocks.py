@@ -86,10 +86,7 @@ class StackBlocks(Task):
     rgb = jnp.asarray(colors.COLOR_RGB)[jnp.array([colour] * 4 + [distractor] * 4)]
     rgba = init.geom_rgba.at[jnp.array([self.scene.geom_id(c) for c in TARGETS + DISTRACTORS]), :3].set(rgb)
     square3 = jnp.append(square, TABLE_Z + 0.0005)
-    # The four target cubes look alike, so the order the expert takes them in must be one a policy can
-    # see: nearest the square first. (RLBench takes them in index order, which no image reveals: a
-    # policy cloning it is asked to average over the cubes.)
-    order = jnp.argsort(jnp.linalg.norm(cubes[:4] - square, axis=1))
+    order = placement.nearest_first(cubes[:4], square)  # the four target cubes look alike
     return init.replace(
         qpos=qpos, geom_rgba=rgba, body_pos=init.body_pos.at[self.scene.body_id("square")].set(square3),
         task=StackState(blocks=jnp.concatenate([cubes[order], jnp.full((4, 1), TABLE_Z + CUBE_HALF)], axis=1),

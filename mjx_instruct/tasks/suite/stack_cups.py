@@ -89,9 +89,8 @@ class StackCups(Task):
 
   def expert(self, episode):
     cups = episode.task.cups
-    # The two cups differ only in random colours that the instruction does not name, so the expert
-    # takes them in an order the scene shows: the one nearer the base cup first.
-    others = cups[1:][jnp.argsort(jnp.linalg.norm(cups[1:, :2] - cups[0, :2], axis=1))]
+    # The two cups differ only in random colours that the instruction does not name.
+    others = cups[1:][placement.nearest_first(cups[1:], cups[0])]
     steps = []
     for level, cup in enumerate(others, start=1):
       grasp, yaw = rim_grasp(cup, jnp.float32(0.0), cups[0])

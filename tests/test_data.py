@@ -115,6 +115,8 @@ def test_counts_shapes_and_contents(datasets):
     assert ds.totals(task)["episodes"] == n and ds.totals(task)["attempts"] >= n
     # Stored seeds replay their episodes exactly.
     keys = demos.seed_keys(ds.load(task, "seed")[:BATCH])
+    # The rollout `generate` compiled (style named) serves this call too (style left to its default).
+    assert demos.rollout_fn(task, BATCH, SIZE, False) is demos.rollout_fn(task, BATCH, SIZE, False, "default")
     steps, _ = jax.device_get(demos.rollout_fn(task, BATCH, SIZE, False)(keys, variation[:BATCH]))
     np.testing.assert_array_equal(steps["rgb"], rgb_all[:BATCH])
     np.testing.assert_array_equal(steps["actions"], actions[:BATCH])

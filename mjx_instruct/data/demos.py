@@ -125,21 +125,32 @@ def seed_keys(seeds: np.ndarray) -> np.ndarray:
                   axis=-1)
 
 
-@functools.lru_cache(maxsize=None)
 def make_env(task: str, image_size: int, depth: bool, instructions: str = "default") -> env_lib.TaskEnv:
   # The style sets how many paraphrases an episode draws from (tuned styles have two, defaults often three).
-  return env_lib.make(task, image_size=image_size, cameras=CAMERAS, depth=depth, instructions=instructions)
+  return _cached_env(task, int(image_size), bool(depth), instructions)
 
 
-@functools.lru_cache(maxsize=None)
 def rollout_fn(task: str, batch: int, image_size: int, depth: bool, instructions: str = "default") -> Rollout:
   """Compiled expert rollout of `batch` episodes (once per argument tuple), called with numpy (keys, variations);
   its episodes draw paraphrases of the `instructions` style.
+
+  However it is called (the style left to its default or named, keywords or not), the same values share one
+  compiled rollout: lru_cache alone keys on the call's spelling and would compile again.
 
   Returns (steps, episodes) device arrays: steps["rgb"] uint8 [B, S, K, H, W, 3], "proprio" [B, S, 4],
   "gripper_pose" [B, S, 7], "actions" [B, S, 8] (+ "depth" float32 [B, S, K, H, W]); episodes
   "length" int32 [B], "success" bool [B] (also false for non-finite records), "paraphrase" int32 [B].
   """
+  return _compiled_rollout(task, int(batch), int(image_size), bool(depth), instructions)
+
+
+@functools.lru_cache(maxsize=None)
+def _cached_env(task: str, image_size: int, depth: bool, instructions: str) -> env_lib.TaskEnv:
+  return env_lib.make(task, image_size=image_size, cameras=CAMERAS, depth=depth, instructions=instructions)
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_rollout(task: str, batch: int, image_size: int, depth: bool, instructions: str) -> Rollout:
   env = make_env(task, image_size, depth, instructions)
   steps = env.max_steps
 

@@ -50,3 +50,21 @@ def test_docs_only_rewrites_the_page_from_saved_rows_with_their_device_and_exist
   assert "![right_shoulder](tasks/close_box_right_shoulder.png) |" in text
   assert "| `open_box` |" in text and "open_box_wrist" not in text
   assert "### `stack_blocks`" not in text
+
+
+def test_fallback_rows_fill_the_tasks_a_partial_run_lacks_and_each_row_names_its_machine(tmp_path, monkeypatch):
+  gpu, cpu, docs = tmp_path / "gpu.json", tmp_path / "cpu.json", tmp_path / "docs"
+  bench_tasks.save_results(str(gpu), "NVIDIA H200 (gpu)", _rows(("close_box",)))
+  cpu_rows = [{**row, "demos_per_s": 0.5} for row in _rows(("close_box", "open_box"))]
+  bench_tasks.save_results(str(cpu), "dev cpu (cpu)", cpu_rows)
+  monkeypatch.setattr(sys, "argv", ["bench_tasks.py", "--tasks", "close_box", "open_box", "stack_blocks",
+                                    "--out", str(gpu), "--fallback", str(cpu), "--docs", str(docs), "--docs-only"])
+  bench_tasks.main()
+  text = (docs / "tasks.md").read_text()
+  assert "on NVIDIA H200 (gpu) and dev cpu (cpu)." in text
+  assert "| measured on |" in text
+  assert "| `close_box` | Motion planner | 3 | 50.0% | 8 | 12 | - (6) | NVIDIA H200 (gpu) |" in text
+  assert "| `open_box` | Motion planner | 3 | 50.0% | 8 | 0 | 4.2 (6) | dev cpu (cpu) |" in text or \
+         "| `open_box` | Motion planner | 3 | 50.0% | 8 | 0 | 4.3 (6) | dev cpu (cpu) |" in text
+  assert "Not yet measured (a re-run of the same command measures them): `stack_blocks`." in text
+  assert bench_tasks.load_rows(str(gpu))[0]["task"] == "close_box" and len(bench_tasks.load_rows(str(gpu))) == 1

@@ -17,7 +17,8 @@ the others wait. Once every cell has its result, `report` writes results.json, a
 (beside the paper's numbers) into experiments/RESULTS.md and a PNG figure.
 
 Scales: "smoke" (tests, CPU, seconds of training), "cpu" (what a 2-core CPU runs in an hour or two per
-experiment: the `mjx-instruct pretrain` default encoder, a small policy), "gpu" (what we run on one GPU:
+experiment: the `mjx-instruct pretrain` default encoder, a small policy), "cpu128" and "cpu128_contrastive"
+(the same at 128 px cameras, the encoder without / with the contrastive term), "gpu" (what we run on one GPU:
 small images and encoders) and "paper" (the paper's sizes). Every table header states its scale.
 """
 
@@ -109,10 +110,18 @@ class Scale:
   only_methods: tuple[str, ...] = ()  # --methods: only the cells of these METHODS run (the others cost too much)
   max_cells: int = 0                 # > 0: run only the first cells; the others are built and checked (CPU tests)
   encoder_sizes: tuple[str, ...] = ("B/32", "B/16", "L/16", "H/16")  # the encoder-scaling sweep
+  # Encoders may pretrain on smaller caption scenes than the tasks' cameras give (None: image_size); the
+  # patch grid then grows with the image (fixed sin-cos position embeddings).
+  pretrain_image_size: int | None = None
+  contrastive_loss_weight: float = 0.0  # PretrainConfig's term beside M3AE's objective (0: M3AE's own)
 
   def describe(self, encoder_sizes: Sequence[str] = ()) -> str:
     """encoder_sizes: the sizes an encoder sweep's cells name (each one a preset, except the scale's own)."""
     own = f"width {self.encoder_width}, depth {self.encoder_depth}" if self.encoder_width else ""
+    if self.pretrain_image_size:
+      own += f"{', ' if own else ''}pretrained at {self.pretrain_image_size} px"
+    if self.contrastive_loss_weight:
+      own += f"{', ' if own else ''}contrastive term {self.contrastive_loss_weight:g}"
     size = self.encoder + (f" ({own})" if own else "")
     if encoder_sizes:
       size = f"sizes {', '.join(encoder_sizes)} (presets" + (
@@ -129,10 +138,12 @@ class Scale:
     config = pretrain_lib.PretrainConfig(
         objective=objective, model=model or self.encoder, width=None if named else self.encoder_width,
         depth=None if named else self.encoder_depth, heads=None if named else self.encoder_heads,
-        image_size=self.image_size, text_length=text_length or self.text_length, scenes=self.pretrain_scenes,
+        image_size=self.pretrain_image_size or self.image_size, text_length=text_length or self.text_length,
+        scenes=self.pretrain_scenes,
         steps=self.pretrain_steps, warmup_steps=min(100, self.pretrain_steps // 10),
         checkpoint_every=max(1, min(1000, self.pretrain_steps)), batch_size=min(64, self.pretrain_scenes),
-        probe_scenes=max(30, min(3000, self.pretrain_scenes)))
+        probe_scenes=max(30, min(3000, self.pretrain_scenes)),
+        contrastive_loss_weight=self.contrastive_loss_weight if objective == "m3ae" else 0.0)
     clip = config.clip_config()
     if objective == "clip" and max(clip.image_depth, clip.text_depth) > 4:
       config = dataclasses.replace(config, learning_rate=DEEP_CLIP_LEARNING_RATE)
@@ -146,15 +157,23 @@ class Scale:
 DEEP_CLIP_LEARNING_RATE = 1e-4
 
 
+_CPU = Scale("cpu", image_size=64, demos_per_task=100, train_steps=3000, batch=64, episodes=100,
+             encoder="tiny/8", encoder_width=128, encoder_depth=4, encoder_heads=4, pretrain_steps=1000,
+             pretrain_scenes=1024, policy=("policy.width=64", "policy.depth=2", "policy.heads=2"),
+             demo_batch=50, eval_batch=100, encoder_sizes=("tiny/16", "tiny/8"))
+# The `cpu` scale with 128 px cameras, its encoder pretrained at 64 px as before (the same cached encoder), and
+# the same with the contrastive term: the pair the localisation probe found to locate slide_block's cube best.
+_CPU128 = dataclasses.replace(_CPU, name="cpu128", image_size=128, pretrain_image_size=64, demo_batch=25,
+                              eval_batch=50)
+
 SCALES = {
     "smoke": Scale("smoke", image_size=16, demos_per_task=6, train_steps=4, batch=4, episodes=4, encoder="tiny/8",
                    encoder_width=16, encoder_depth=2, encoder_heads=2, pretrain_steps=2, pretrain_scenes=8,
                    policy=("policy.width=16", "policy.depth=1", "policy.heads=2"), text_length=64, demo_batch=6,
                    eval_batch=4, smoke_tasks=("reach_target",), max_cells=1, encoder_sizes=("tiny/8", "tiny/16")),
-    "cpu": Scale("cpu", image_size=64, demos_per_task=100, train_steps=3000, batch=64, episodes=100,
-                 encoder="tiny/8", encoder_width=128, encoder_depth=4, encoder_heads=4, pretrain_steps=1000,
-                 pretrain_scenes=1024, policy=("policy.width=64", "policy.depth=2", "policy.heads=2"),
-                 demo_batch=50, eval_batch=100, encoder_sizes=("tiny/16", "tiny/8")),
+    "cpu": _CPU,
+    "cpu128": _CPU128,
+    "cpu128_contrastive": dataclasses.replace(_CPU128, name="cpu128_contrastive", contrastive_loss_weight=1.0),
     "gpu": Scale("gpu", image_size=64, demos_per_task=100, train_steps=5000, batch=128, episodes=100,
                  encoder="tiny/8", encoder_width=192, encoder_depth=6, encoder_heads=3, pretrain_steps=3000,
                  pretrain_scenes=4096, policy=("policy.width=256", "policy.depth=4", "policy.heads=4"),

@@ -33,7 +33,7 @@ def test_every_script_is_listed_and_cells_are_unique():
   for name in NAMES + INVESTIGATIONS:
     experiment = importlib.import_module(f"experiments.{name}").EXPERIMENT
     assert experiment.name == name
-    for scale in ("cpu", "gpu", "paper"):
+    for scale in ("cpu", "cpu128", "gpu", "paper"):
       cells = experiment.cells(common.SCALES[scale], (0, 1))
       assert cells and len({common.slug(c.key) for c in cells}) == len(cells)
       assert all(c.method in common.METHODS for c in cells)
@@ -73,6 +73,20 @@ def test_tasks_option_runs_any_experiment_on_other_tasks_and_says_so(capsys):
   with pytest.raises(SystemExit):
     common.scale_with_tasks(scale, "open_drawer,no_such_task", parser)
   assert "no_such_task" in capsys.readouterr().err
+
+
+def test_128px_scales_reuse_or_extend_the_cpu_encoder_and_say_so():
+  ctx = {name: common.Context(out="unused", cache="/cache", scale=common.SCALES[name], deadline=0)
+         for name in ("cpu", "cpu128", "cpu128_contrastive")}
+  paths = {name: common.encoder_path(c, "m3ae", None, 64) for name, c in ctx.items()}
+  assert paths["cpu128"] == paths["cpu"]  # the encoder pretrained for `cpu` serves 128 px cameras as it is
+  contrastive, path = paths["cpu128_contrastive"]
+  assert path != paths["cpu"][1]
+  assert contrastive == dataclasses.replace(paths["cpu"][0], contrastive_loss_weight=1.0)
+  assert contrastive.image_size == 64 and common.SCALES["cpu128_contrastive"].image_size == 128
+  assert common.SCALES["cpu128_contrastive"].pretrain_config("clip").contrastive_loss_weight == 0
+  header = common.SCALES["cpu128_contrastive"].describe()
+  assert header.startswith("scale `cpu128_contrastive`: 128 px,") and "pretrained at 64 px, contrastive term 1" in header
 
 
 def test_methods_option_runs_only_those_methods_cells_and_says_so(capsys):

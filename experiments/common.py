@@ -18,7 +18,8 @@ the others wait. Once every cell has its result, `report` writes results.json, a
 
 Scales: "smoke" (tests, CPU, seconds of training), "cpu" (what a 2-core CPU runs in an hour or two per
 experiment: the `mjx-instruct pretrain` default encoder, a small policy), "cpu128" and "cpu128_contrastive"
-(the same at 128 px cameras, the encoder without / with the contrastive term), "gpu" (what we run on one GPU:
+(the same at 128 px cameras, the encoder without / with the contrastive term), "cpu128_contrastive_grid2"
+(the latter with 2x2 grid-pooled features beside the mean-pooled ones), "gpu" (what we run on one GPU:
 small images and encoders) and "paper" (the paper's sizes). Every table header states its scale.
 """
 
@@ -114,6 +115,7 @@ class Scale:
   # patch grid then grows with the image (fixed sin-cos position embeddings).
   pretrain_image_size: int | None = None
   contrastive_loss_weight: float = 0.0  # PretrainConfig's term beside M3AE's objective (0: M3AE's own)
+  features_grid: int = 0  # FeatureConfig.grid for the M3AE methods: also pool over a grid x grid layout (ours)
 
   def describe(self, encoder_sizes: Sequence[str] = ()) -> str:
     """encoder_sizes: the sizes an encoder sweep's cells name (each one a preset, except the scale's own)."""
@@ -122,6 +124,8 @@ class Scale:
       own += f"{', ' if own else ''}pretrained at {self.pretrain_image_size} px"
     if self.contrastive_loss_weight:
       own += f"{', ' if own else ''}contrastive term {self.contrastive_loss_weight:g}"
+    if self.features_grid:
+      own += f"{', ' if own else ''}features mean + {self.features_grid}x{self.features_grid} grid pooled"
     size = self.encoder + (f" ({own})" if own else "")
     if encoder_sizes:
       size = f"sizes {', '.join(encoder_sizes)} (presets" + (
@@ -174,6 +178,8 @@ SCALES = {
     "cpu": _CPU,
     "cpu128": _CPU128,
     "cpu128_contrastive": dataclasses.replace(_CPU128, name="cpu128_contrastive", contrastive_loss_weight=1.0),
+    "cpu128_contrastive_grid2": dataclasses.replace(_CPU128, name="cpu128_contrastive_grid2",
+                                                    contrastive_loss_weight=1.0, features_grid=2),
     "gpu": Scale("gpu", image_size=64, demos_per_task=100, train_steps=5000, batch=128, episodes=100,
                  encoder="tiny/8", encoder_width=192, encoder_depth=6, encoder_heads=3, pretrain_steps=3000,
                  pretrain_scenes=4096, policy=("policy.width=256", "policy.depth=4", "policy.heads=4"),
@@ -340,7 +346,10 @@ def train_config(ctx: Context, cell: Cell, data_path: str, encoder_dir: str) -> 
                f"checkpoint_every={max(1, min(5000, scale.train_steps // 2))}",
                f"log_every={max(1, min(100, scale.train_steps))}", "keep_best=0",  # the last model is evaluated
                *scale.policy, *method.overrides, *cell.overrides]
-  return config_lib.apply_overrides(config_lib.get_config(method.config), overrides)
+  config = config_lib.apply_overrides(config_lib.get_config(method.config), overrides)
+  if scale.features_grid and config.encoder.features.encoder == "m3ae":
+    config = config_lib.apply_overrides(config, [f"encoder.features.grid={scale.features_grid}"])
+  return config
 
 
 def run_cell(ctx: Context, cell: Cell) -> dict:

@@ -80,12 +80,10 @@ def pooling_encoder(config: m3ae_lib.M3AEConfig, rows: int):
     batch = images.shape[0]
     tokens, padding_mask = (None, None) if text is None else (jnp.broadcast_to(t, (batch, t.shape[0])) for t in text)
     _, hidden, padding = m3ae_lib.M3AEEncoder(config).apply({"params": params}, images, tokens, padding_mask)
-    out = {"mean": tfm.pooled_layers(hidden, padding, range(config.depth))}  # exactly the policy's features
-    patches = jnp.stack(hidden, axis=1)[:, :, 1:1 + rows * rows].reshape(batch, config.depth, rows, rows, config.width)
+    layers = range(config.depth)
+    out = {"mean": tfm.pooled_layers(hidden, padding, layers)}  # the policy's features (features.grid = 0)
     for cells in (c for c in GRIDS if rows % c == 0):
-      size = rows // cells
-      grid = patches.reshape(batch, config.depth, cells, size, cells, size, config.width).mean(axis=(3, 5))
-      out[f"grid{cells}"] = grid.reshape(batch, -1)
+      out[f"grid{cells}"] = tfm.grid_pooled_layers(hidden, layers, rows, cells)
     return out
   return jax.jit(encode)
 

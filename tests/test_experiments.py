@@ -87,6 +87,14 @@ def test_128px_scales_reuse_or_extend_the_cpu_encoder_and_say_so():
   assert common.SCALES["cpu128_contrastive"].pretrain_config("clip").contrastive_loss_weight == 0
   header = common.SCALES["cpu128_contrastive"].describe()
   assert header.startswith("scale `cpu128_contrastive`: 128 px,") and "pretrained at 64 px, contrastive term 1" in header
+  grid_ctx = common.Context(out="unused", cache="/cache", scale=common.SCALES["cpu128_contrastive_grid2"], deadline=0)
+  assert common.encoder_path(grid_ctx, "m3ae", None, 64) == paths["cpu128_contrastive"]  # the same encoder
+  assert "features mean + 2x2 grid pooled" in grid_ctx.scale.describe()
+  e1 = importlib.import_module("experiments.e1_single_task").EXPERIMENT
+  cells = {c.method: c for c in e1.cells(grid_ctx.scale, (0,))}
+  grids = {m: common.train_config(grid_ctx, cells[m], "/data", "/enc").encoder.features.grid for m in cells}
+  assert grids["InstructRL"] == 2 and grids["CLIP-RL"] == 0 and grids["BERT-RL"] == 0  # grid pooling is M3AE's
+  assert common.train_config(ctx["cpu128"], cells["InstructRL"], "/data", "/enc").encoder.features.grid == 0
 
 
 def test_methods_option_runs_only_those_methods_cells_and_says_so(capsys):

@@ -165,3 +165,35 @@ def test_frozen_encoder_gets_no_gradient_and_flags():
   assert bert_rl.trainable and grads["bert"] == 0.0 and grads["vision"] > 0.0
   with pytest.raises(ValueError):
     feat.FeatureEncoder(feat.FeatureConfig(encoder="resnet"))
+
+
+def test_grid_pooling_averages_each_cell_of_the_patch_grid_and_ignores_cls_and_text():
+  from mjx_instruct.models import transformer as tfm
+  rows, width = 4, 2
+  patches = np.arange(rows * rows, dtype=np.float32).reshape(1, rows * rows, 1).repeat(width, axis=2)
+  patches[..., 1] *= -1
+  hidden = [jnp.concatenate([jnp.full((1, 1, width), 100.0), patches * (block + 1), jnp.full((1, 3, width), -50.0)],
+                            axis=1) for block in range(2)]  # [CLS], 16 patches, 3 text tokens
+  out = np.asarray(tfm.grid_pooled_layers(hidden, (1,), rows, 2))
+  # Cell (0, 0) holds patches 0, 1, 4, 5; (0, 1) 2, 3, 6, 7; (1, 0) 8, 9, 12, 13; (1, 1) 10, 11, 14, 15.
+  expected = 2 * np.array([[2.5, -2.5], [4.5, -4.5], [10.5, -10.5], [12.5, -12.5]])
+  np.testing.assert_allclose(out, expected.reshape(1, -1))
+  assert tfm.grid_pooled_layers(hidden, (0, 1), rows, 4).shape == (1, 2 * 16 * width)
+  with pytest.raises(ValueError, match="must divide the image's 4 x 4 patches"):
+    tfm.grid_pooled_layers(hidden, (0,), rows, 3)
+
+
+@pytest.mark.parametrize("use_instruction", [True, False])
+def test_m3ae_grid_features_extend_the_papers_mean_pooled_ones(use_instruction):
+  images, tokens, padding = _inputs()
+  encoders = {grid: feat.FeatureEncoder(feat.FeatureConfig(model="tiny/8", use_instruction=use_instruction,
+                                                           grid=grid), **TINY_M3AE) for grid in (0, 2)}
+  params = encoders[0].init(key(0), IMAGE, LENGTH)  # the grid adds no parameters
+  mean, gridded = (np.asarray(jax.jit(encoders[g])(params, images, tokens, padding)) for g in (0, 2))
+  assert gridded.shape == (3, encoders[2].feature_dim) == (3, 2 * 32 * 5) and np.isfinite(gridded).all()
+  np.testing.assert_allclose(gridded[:, :mean.shape[1]], mean, rtol=1e-5, atol=1e-6)
+  assert not np.allclose(gridded[:, mean.shape[1]:mean.shape[1] + 32], gridded[:, mean.shape[1] + 32:][:, :32])
+  with pytest.raises(ValueError, match="must divide"):  # 32 px at patch 8 is 4 x 4 patches
+    feat.FeatureEncoder(feat.FeatureConfig(model="tiny/8", grid=3), **TINY_M3AE)(params, images, tokens, padding)
+  with pytest.raises(ValueError, match="encoder='m3ae' only"):
+    feat.FeatureEncoder(feat.FeatureConfig(encoder="clip", model="tiny/8", grid=2), **TINY_CLIP)

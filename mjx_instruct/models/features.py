@@ -46,6 +46,10 @@ class FeatureConfig:
   pretrained: bool = True
   finetune: bool = False
   dtype: str = "float32"
+  # Ours, not the paper's (encoder="m3ae" only): > 0 appends each chosen block's patch outputs averaged over a
+  # grid x grid layout of the image, so the features keep where things are; mean pooling alone locates a
+  # small object only to ~6 cm (experiments/RESULTS.md, localisation probe). Must divide the patch rows.
+  grid: int = 0
 
 
 class FeatureEncoder:
@@ -55,6 +59,9 @@ class FeatureEncoder:
   def __init__(self, config: FeatureConfig, bert_config: bert_lib.BertConfig | None = None, **model_overrides):
     if config.encoder not in ENCODERS:
       raise ValueError(f"unknown encoder {config.encoder!r}; choose from {ENCODERS}")
+    if config.grid < 0 or (config.grid and config.encoder != "m3ae"):
+      raise ValueError(f"features.grid={config.grid}: grid pooling is a non-negative size and exists for "
+                       f"encoder='m3ae' only (got {config.encoder!r}); set encoder.features.grid=0")
     self.config = config
     overrides = dict(dtype=config.dtype, **model_overrides)
     if config.encoder == "clip":
@@ -85,7 +92,7 @@ class FeatureEncoder:
       image = len(tfm.select_layers(c.image_depth, cfg.selection)) * c.image_width
       return image + (len(tfm.select_layers(c.text_depth, cfg.selection)) * c.text_width if cfg.use_instruction else 0)
     m = self.m3ae_config
-    vision = len(tfm.select_layers(m.depth, cfg.selection)) * m.width
+    vision = len(tfm.select_layers(m.depth, cfg.selection)) * m.width * (1 + cfg.grid ** 2)
     if not cfg.use_instruction or cfg.encoder in ("m3ae", "film"):
       return vision
     if cfg.encoder == "concat":
@@ -125,9 +132,9 @@ class FeatureEncoder:
           params["bert"], tokens, padding_mask, config=self.bert_config, selection=cfg.selection)
       return jnp.concatenate([vision, words], axis=-1)
     if not text:
-      return m3ae_lib.encode_multiscale(params["m3ae"], images, None, None, **m3ae_kwargs)
+      return m3ae_lib.encode_multiscale(params["m3ae"], images, None, None, grid=cfg.grid, **m3ae_kwargs)
     if cfg.encoder == "m3ae":
-      return m3ae_lib.encode_multiscale(params["m3ae"], images, tokens, padding_mask, **m3ae_kwargs)
+      return m3ae_lib.encode_multiscale(params["m3ae"], images, tokens, padding_mask, grid=cfg.grid, **m3ae_kwargs)
     if cfg.encoder == "concat":
       return fusion.concat_multiscale(params["m3ae"], images, tokens, padding_mask, **m3ae_kwargs)
     return fusion.film_multiscale(params["film"], params["m3ae"], images, tokens, padding_mask, **m3ae_kwargs)

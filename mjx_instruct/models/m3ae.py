@@ -154,14 +154,20 @@ class M3AEEncoder(nn.Module):
 
   def multiscale(
       self, images: jax.Array | None, tokens: jax.Array | None, padding_mask: jax.Array | None,
-      layers: tuple[int, ...] | None = None,
+      layers: tuple[int, ...] | None = None, grid: int = 0,
   ) -> jax.Array:
     """Mean over the sequence (cls, patches, non-pad tokens) of each chosen block's output, concatenated.
 
-    -> float32 [B, len(layers) * D]; layers defaults to all blocks.
+    -> float32 [B, len(layers) * D]; layers defaults to all blocks. grid > 0 (ours, not the paper's) appends
+    tfm.grid_pooled_layers of the same blocks -> [B, len(layers) * (1 + grid^2) * D].
     """
     _, hidden, padding = self(images, tokens, padding_mask)
-    return tfm.pooled_layers(hidden, padding, tuple(range(self.config.depth)) if layers is None else layers)
+    layers = tuple(range(self.config.depth)) if layers is None else layers
+    pooled = tfm.pooled_layers(hidden, padding, layers)
+    if not grid:
+      return pooled
+    rows = images.shape[-3] // self.config.patch_size
+    return jnp.concatenate([pooled, tfm.grid_pooled_layers(hidden, layers, rows, grid)], axis=-1)
 
   def layer_stack(
       self, images: jax.Array | None, tokens: jax.Array | None, padding_mask: jax.Array | None,
@@ -359,14 +365,15 @@ def init_m3ae_encoder(rng: jax.Array, config: M3AEConfig, image_size: int = 256,
 
 def encode_multiscale(
     params: dict, images: jax.Array | None, tokens: jax.Array | None, padding_mask: jax.Array | None,
-    *, config: M3AEConfig, selection: str = "all",
+    *, config: M3AEConfig, selection: str = "all", grid: int = 0,
 ) -> jax.Array:
   """InstructRL's representation: joint encoding, every chosen block mean-pooled, concatenated.
 
   params: encoder parameters. images uint8 [B, H, W, 3]; tokens int32 [B, L]; padding_mask [B, L].
   Pass tokens=None for image-only encoding (the "without instruction" variant).
-  Returns float32 [B, len(select_layers(depth, selection)) * D]; with "all", [B, depth * D].
+  Returns float32 [B, len(select_layers(depth, selection)) * D]; with "all", [B, depth * D]; grid > 0 also
+  pools each block over a grid x grid layout of the patches (M3AEEncoder.multiscale): (1 + grid^2) times wider.
   """
   layers = tfm.select_layers(config.depth, selection)
   return M3AEEncoder(config).apply(
-      {"params": params}, images, tokens, padding_mask, layers, method=M3AEEncoder.multiscale)
+      {"params": params}, images, tokens, padding_mask, layers, grid, method=M3AEEncoder.multiscale)

@@ -130,6 +130,26 @@ def pooled_layers(hidden: Sequence[jax.Array], padding_mask: jax.Array, layers: 
   return jnp.concatenate([masked_mean(hidden[i], padding_mask) for i in layers], axis=-1)
 
 
+def grid_pooled_layers(hidden: Sequence[jax.Array], layers: Sequence[int], rows: int, cells: int) -> jax.Array:
+  """Each chosen block's patch outputs averaged over a cells x cells layout of the image, concatenated.
+
+  hidden: blocks' outputs [B, N, D] whose tokens 1 .. rows^2 are a row-major rows x rows patch grid (token 0
+  the [CLS]; text tokens, if any, after the patches). -> float32 [B, len(layers) * cells^2 * D], per block
+  its cells in row-major order.
+  """
+  if rows % cells:
+    raise ValueError(f"a {cells} x {cells} pooling grid must divide the image's {rows} x {rows} patches; pick "
+                     f"a grid that divides {rows}")
+  size = rows // cells
+  pooled = []
+  for i in layers:
+    batch, _, width = hidden[i].shape
+    patches = hidden[i][:, 1:1 + rows * rows].astype(jnp.float32)
+    grid = patches.reshape(batch, cells, size, cells, size, width).mean(axis=(2, 4))
+    pooled.append(grid.reshape(batch, cells * cells * width))
+  return jnp.concatenate(pooled, axis=-1)
+
+
 class MultiHeadAttention(nn.Module):
   """Self-attention with one fused qkv projection. x [B, N, D], mask bool broadcastable to [B, H, N, N]."""
 

@@ -709,7 +709,8 @@ def run_workers(experiment: Experiment, args: argparse.Namespace, scale: Scale) 
     command = [sys.executable, "-m", f"experiments.{experiment.name}", "--out", args.out, "--scale", args.scale,
                "--seeds", args.seeds, "--budget-minutes", str(args.budget_minutes), "--no-results-md",
                "--shard", f"{k}/{args.workers}"] + (["--tasks", args.tasks] if args.tasks else []) + (
-                   ["--methods", args.methods] if args.methods else [])
+                   ["--methods", args.methods] if args.methods else []) + (
+                   ["--train-steps", str(args.train_steps)] if args.train_steps is not None else [])
     with open(log_path, "a") as log_file:
       workers.append((log_path, subprocess.Popen(command, stdout=log_file, stderr=subprocess.STDOUT, env=env)))
   failed = []
@@ -774,11 +775,19 @@ def main(experiment: Experiment, argv: Sequence[str] | None = None) -> int:
                                      "compute allows only a few; the table header says so)")
   parser.add_argument("--methods", help="comma-separated: run only these methods' cells, e.g. leave out "
                                        "\"From scratch\" where training the encoder costs too much (the table says so)")
+  parser.add_argument("--train-steps", type=int,
+                      help="BC steps instead of the scale's (the table header says so); a finished cell trained "
+                           "for another number of steps is refused, so use another --out")
   parser.add_argument("--no-results-md", action="store_true", help="don't update experiments/RESULTS.md")
   args = parser.parse_args(argv)
   if args.workers < 1:
     parser.error(f"--workers {args.workers}: must be at least 1")
-  scale = scale_with_tasks(SCALES[args.scale], args.tasks, parser)
+  if args.train_steps is not None and args.train_steps < 1:
+    parser.error(f"--train-steps {args.train_steps}: must be at least 1")
+  scale = SCALES[args.scale]
+  if args.train_steps is not None:
+    scale = dataclasses.replace(scale, train_steps=args.train_steps)
+  scale = scale_with_tasks(scale, args.tasks, parser)
   scale = scale_with_methods(experiment, scale, args.methods, parser)
   # Cells of one experiment compile the same rollouts and training steps (same shapes, other weights).
   mjx_instruct.enable_compilation_cache(os.path.join(args.out, "cache", "jax"))

@@ -240,12 +240,20 @@ def test_workers_split_the_cells_and_the_parent_reports(root, monkeypatch):
   os.symlink(os.path.join(root, "cache"), os.path.join(out, "cache"))
   monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", os.path.abspath(jax.config.jax_compilation_cache_dir))
   experiment = importlib.import_module("experiments.e8_sample_efficiency").EXPERIMENT
-  status = common.main(experiment, ["--out", out, "--scale", "smoke", "--workers", "2", "--no-results-md"])
+  status = common.main(experiment, ["--out", out, "--scale", "smoke", "--workers", "2", "--no-results-md",
+                                     "--train-steps", str(SMOKE.train_steps - 1)])  # reaches the shards
   assert status == 0
   logs = [open(os.path.join(out, experiment.name, f"worker-{k}.log")).read() for k in range(2)]
   assert "[e8_sample_efficiency 1/1 of shard 0/2]" in logs[0] and "shard 1/2: no cells" in logs[1]
   with open(os.path.join(out, experiment.name, "results.json")) as f:
-    assert [c["tasks"]["reach_target"]["episodes"] for c in json.load(f)["cells"]] == [SMOKE.episodes]
+    summary = json.load(f)
+  assert [c["tasks"]["reach_target"]["episodes"] for c in summary["cells"]] == [SMOKE.episodes]
+  assert f"{SMOKE.train_steps - 1} steps x batch" in summary["meta"]["scale"]
+  [cell_dir] = os.listdir(os.path.join(out, experiment.name, "cells"))
+  with open(os.path.join(out, experiment.name, "cells", cell_dir, "result.json")) as f:
+    assert json.load(f)["train_config"]["steps"] == SMOKE.train_steps - 1
+  with pytest.raises(SystemExit):
+    common.main(experiment, ["--out", out, "--scale", "smoke", "--train-steps", "0"])
 
 
 def test_localisation_probe_runs_on_the_smoke_encoder(root, tmp_path, capsys):

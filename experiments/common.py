@@ -119,13 +119,11 @@ class Scale:
 
   def describe(self, encoder_sizes: Sequence[str] = ()) -> str:
     """encoder_sizes: the sizes an encoder sweep's cells name (each one a preset, except the scale's own)."""
-    own = f"width {self.encoder_width}, depth {self.encoder_depth}" if self.encoder_width else ""
-    if self.pretrain_image_size:
-      own += f"{', ' if own else ''}pretrained at {self.pretrain_image_size} px"
-    if self.contrastive_loss_weight:
-      own += f"{', ' if own else ''}contrastive term {self.contrastive_loss_weight:g}"
-    if self.features_grid:
-      own += f"{', ' if own else ''}features mean + {self.features_grid}x{self.features_grid} grid pooled"
+    notes = [f"width {self.encoder_width}, depth {self.encoder_depth}"] if self.encoder_width else []
+    notes += [f"pretrained at {self.pretrain_image_size} px"] if self.pretrain_image_size else []
+    notes += [f"contrastive term {self.contrastive_loss_weight:g}"] if self.contrastive_loss_weight else []
+    notes += [f"features mean + {self.features_grid}x{self.features_grid} grid pooled"] if self.features_grid else []
+    own = ", ".join(notes)
     size = self.encoder + (f" ({own})" if own else "")
     if encoder_sizes:
       size = f"sizes {', '.join(encoder_sizes)} (presets" + (

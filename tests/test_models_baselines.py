@@ -192,7 +192,8 @@ def test_m3ae_grid_features_extend_the_papers_mean_pooled_ones(use_instruction):
   mean, gridded = (np.asarray(jax.jit(encoders[g])(params, images, tokens, padding)) for g in (0, 2))
   assert gridded.shape == (3, encoders[2].feature_dim) == (3, 2 * 32 * 5) and np.isfinite(gridded).all()
   np.testing.assert_allclose(gridded[:, :mean.shape[1]], mean, rtol=1e-5, atol=1e-6)
-  assert not np.allclose(gridded[:, mean.shape[1]:mean.shape[1] + 32], gridded[:, mean.shape[1] + 32:][:, :32])
+  first_cell, second_cell = (gridded[:, mean.shape[1] + 32 * k:mean.shape[1] + 32 * (k + 1)] for k in (0, 1))
+  assert not np.allclose(first_cell, second_cell)  # block 0's top-left and top-right cells
   with pytest.raises(ValueError, match="must divide"):  # 32 px at patch 8 is 4 x 4 patches
     feat.FeatureEncoder(feat.FeatureConfig(model="tiny/8", grid=3), **TINY_M3AE)(params, images, tokens, padding)
   with pytest.raises(ValueError, match="encoder='m3ae' only"):

@@ -7,6 +7,8 @@ axis is sharded over --devices devices (default all). Agents:
   policy   a freshly initialised agent of the training config (paper: M3AE-B/16 at 128 px in the loop;
            --tiny: the quickstart's); success is meaningless, the cost is what counts
   expert   the scripted expert without rendering (the simulator's own cost)
+  rendered the scripted expert in the policy's envs, cameras rendered at --image-size (the policy's
+           compile minus this one's is the encoder's and policy's share of it)
 Timings: median over --repeats chunks after one warm-up chunk; compile time separately.
 Issue 5's target: 500 episodes of a task in under 60 s with the B/16 encoder in the loop on one H100,
 so that 74 tasks x 500 episodes take under 30 minutes. --suite times that loop itself (what
@@ -26,6 +28,7 @@ process: benchmarks/RESULTS.md).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -54,6 +57,8 @@ def agent_spec(args, agent_name: str) -> tuple[runner.AgentSpec, str]:
   """(the agent as `mjx-instruct eval` takes it, its training config's name)."""
   config = config_lib.apply_overrides(config_lib.get_config("quickstart" if args.tiny else "paper"),
                                       [f"compute_dtype={args.dtype}"] + list(args.override))
+  if agent_name == "rendered":
+    return dataclasses.replace(runner.reference_specs()["expert"], image_size=args.image_size), config.name
   if agent_name != "policy":
     return runner.reference_specs()[agent_name], config.name
   model = BCModel.create(config, args.image_size)
@@ -66,7 +71,7 @@ def bench(args, agent_name: str, size: int, mesh) -> dict:
   spec, config_name = agent_spec(args, agent_name)
   tokenizer = Tokenizer(length=spec.text_length)
   eval_config = ev.EvalConfig(episodes=size * (args.repeats + 1), batch=size)
-  env = env_lib.make(args.task, image_size=spec.image_size, cameras=spec.cameras, render=agent_name == "policy")
+  env = env_lib.make(args.task, image_size=spec.image_size, cameras=spec.cameras, render=agent_name in ("policy", "rendered"))
   agent, params = spec.agent, spec.params
   evaluator = ev.TaskEvaluator(env, agent, params, eval_config, tokenizer, mesh)
   warm_compile_s = None
@@ -82,7 +87,7 @@ def bench(args, agent_name: str, size: int, mesh) -> dict:
     success.append(results["success"])
   median = statistics.median(times)
   return {"agent": agent_name, "task": args.task, "chunk": size, "devices": mesh.devices.size,
-          "config": config_name, "image_size": args.image_size if agent_name == "policy" else None,
+          "config": config_name, "image_size": args.image_size if agent_name in ("policy", "rendered") else None,
           "dtype": args.dtype, "episodes_per_s": size / median, "median_chunk_s": median, "chunk_times_s": times,
           "compile_s": evaluator.compile_s, "compile_warm_s": warm_compile_s, "max_steps": env.max_steps,
           "seconds_for_500": 500 / (size / median), "success": float(np.concatenate(success).mean())}

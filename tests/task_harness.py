@@ -36,12 +36,13 @@ import pytest
 from mjx_instruct.tasks import env as env_lib
 
 # Rolled out by the default test run: one task per mechanism of the shared code (tasks/fixtures.py,
-# hinged.py, placement, colours, grasp welds), nine tasks at two to six CPU-minutes each: target
+# hinged.py, placement, colours, grasp welds), eight tasks at one to three CPU-minutes each: target
 # reaching, buttons in sequence, a drawer's slide, the latched door, the oven knob, placing into the
-# hinged safe, nested cups, the jar's lid and the square peg. `--all-tasks` rolls out the other
-# tasks, which reuse these mechanisms.
+# hinged safe, the jar's lid and the square peg. `--all-tasks` rolls out the other tasks, which reuse
+# these mechanisms; stack_cups left this list because its rollout alone ran for 46 s of the suite's
+# CPU time (its grasps and placements are the safe's and the peg's).
 CORE_TASKS = frozenset({"reach_target", "push_buttons", "open_drawer", "open_door", "turn_oven_on", "put_money_in_safe",
-                        "stack_cups", "close_jar", "insert_onto_square_peg"})
+                        "close_jar", "insert_onto_square_peg"})
 EPISODES = 32
 PLAN_EPISODES = 8
 _PLANS: dict[str, dict] = {}  # task -> {plan as registered: batched plan(env, start) -> actions}

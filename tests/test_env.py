@@ -109,7 +109,8 @@ def test_auto_reset_restarts_finished_episodes_in_the_same_step():
   np.testing.assert_array_equal(np.asarray(step(reset(jax.random.PRNGKey(0)), actions).info["episode"].task.target),
                                 targets)
   with pytest.raises(ValueError, match="auto_reset BatchedEnv's reset"):
-    batch.step(env_lib.BatchedEnv(env, 4).reset(jax.random.PRNGKey(0)), actions)
+    # Refused on the state's structure, so its shapes suffice (an eager reset costs 15 s of CPU).
+    batch.step(jax.eval_shape(env_lib.BatchedEnv(env, 4).reset, jax.random.PRNGKey(0)), actions)
 
 
 def test_playground_model_properties():

@@ -53,6 +53,9 @@ from mjx_instruct.train.model import BCModel
 import bench_meta  # beside this script
 
 
+RENDERING_AGENTS = ("policy", "rendered")
+
+
 def agent_spec(args, agent_name: str) -> tuple[runner.AgentSpec, str]:
   """(the agent as `mjx-instruct eval` takes it, its training config's name)."""
   config = config_lib.apply_overrides(config_lib.get_config("quickstart" if args.tiny else "paper"),
@@ -71,7 +74,7 @@ def bench(args, agent_name: str, size: int, mesh) -> dict:
   spec, config_name = agent_spec(args, agent_name)
   tokenizer = Tokenizer(length=spec.text_length)
   eval_config = ev.EvalConfig(episodes=size * (args.repeats + 1), batch=size)
-  env = env_lib.make(args.task, image_size=spec.image_size, cameras=spec.cameras, render=agent_name in ("policy", "rendered"))
+  env = env_lib.make(args.task, image_size=spec.image_size, cameras=spec.cameras, render=agent_name in RENDERING_AGENTS)
   agent, params = spec.agent, spec.params
   evaluator = ev.TaskEvaluator(env, agent, params, eval_config, tokenizer, mesh)
   warm_compile_s = None
@@ -87,7 +90,7 @@ def bench(args, agent_name: str, size: int, mesh) -> dict:
     success.append(results["success"])
   median = statistics.median(times)
   return {"agent": agent_name, "task": args.task, "chunk": size, "devices": mesh.devices.size,
-          "config": config_name, "image_size": args.image_size if agent_name in ("policy", "rendered") else None,
+          "config": config_name, "image_size": args.image_size if agent_name in RENDERING_AGENTS else None,
           "dtype": args.dtype, "episodes_per_s": size / median, "median_chunk_s": median, "chunk_times_s": times,
           "compile_s": evaluator.compile_s, "compile_warm_s": warm_compile_s, "max_steps": env.max_steps,
           "seconds_for_500": 500 / (size / median), "success": float(np.concatenate(success).mean())}

@@ -39,8 +39,8 @@ from mjx_instruct.tasks import env as env_lib
 # hinged.py, placement, colours, grasp welds), eight tasks at one to three CPU-minutes each: target
 # reaching, buttons in sequence, a drawer's slide, the latched door, the oven knob, placing into the
 # hinged safe, the jar's lid and the square peg. `--all-tasks` rolls out the other tasks, which reuse
-# these mechanisms; stack_cups left this list because its rollout alone ran for 46 s of the suite's
-# CPU time (its grasps and placements are the safe's and the peg's).
+# these mechanisms. stack_cups left this list: its rollout alone cost 78 CPU-s (46 s of it running, not
+# compiling), and the safe and the peg cover its grasps and placements.
 CORE_TASKS = frozenset({"reach_target", "push_buttons", "open_drawer", "open_door", "turn_oven_on", "put_money_in_safe",
                         "close_jar", "insert_onto_square_peg"})
 EPISODES = 32

@@ -169,6 +169,9 @@ def main():
                            "it; with --suite also an earlier run's folder (a warm run)")
   parser.add_argument("--json", help="write all results here")
   args = parser.parse_args()
+  unknown = set(args.agents.split(",")) - {*RENDERING_AGENTS, *runner.reference_specs()}
+  if unknown:
+    parser.error(f"--agents: unknown {sorted(unknown)}; choose from policy, rendered, expert, random")
   args.cache_entries = 0
   if args.compile_cache:
     if os.path.exists(args.compile_cache) and not args.suite:

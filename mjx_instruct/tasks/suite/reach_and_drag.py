@@ -13,6 +13,9 @@ leans), lifts it, turns the hand 19 degrees about the closing axis so the stick 
 carries it over to the cube's far side, lowers it to 3 cm above the table 1.5 cm behind the far
 face, the hand 10 cm to the cube's side, and drags it towards the target in three straight
 steps (so the cube never outruns the stick) until the cube's centre is on the target's centre.
+Its hand yaw is the task's plus 90 degrees wherever the arm reaches that (task yaws up to 1.7 rad)
+and minus 90 beyond: the two grip alike, but with minus 90 the drag lost the cube in 6% of all
+episodes (benchmarks/RESULTS.md).
 Differences from RLBench: RLBench's expert tilts the stick 32 degrees over the cube to drop its
 tip behind it; ours lays the levelled stick across the far face, a rake's pull, because the
 tip's single contact point turns the cube away. The stick collides as a row of 18 beads (its
@@ -57,6 +60,7 @@ BEHIND_GAP = 0.015         # between the stick's side and the cube's far face be
 HAND_BESIDE = 0.10         # the hand to the cube's side along the levelled stick: bead 11 on the face's centre
 PUSH_HEIGHT = 0.03         # the levelled stick's axis above the table: low, so the cube slides upright
 DRAG_STEPS = 3             # the drag is split so the cube never outruns the stick
+PLUS_HAND_YAW_MAX = 1.7    # task yaw (rad) above which the hand at task yaw + 90 degrees is out of reach
 
 
 def _stick_rest():
@@ -184,9 +188,11 @@ def drag_actions(s: DragState, grasp: float = 0.0):
   quat = transforms.yaw_quat(s.yaw)
   on_table = s.cube - jnp.array([0.0, 0.0, CUBE_HALF])
   world = lambda p: on_table + transforms.quat_rotate(quat, jnp.asarray(p, jnp.float32))
-  # The fingers close across the stick, along the task's x axis; the gripper is symmetric, so
-  # the yaw is folded into [-pi/2, pi/2].
-  hand_yaw = jnp.mod(s.yaw + jnp.pi, jnp.pi) - jnp.pi / 2
+  # The fingers close across the stick, along the task's x axis: the hand's yaw is the task's plus
+  # or minus 90 degrees. The two grip the stick alike, but with minus 90 the drag lost the cube in a
+  # third of the task yaws (6% of episodes; the arm, in its other configuration, let the stick slip
+  # off the cube's face), so plus 90 is used wherever the arm reaches it, up to PLUS_HAND_YAW_MAX.
+  hand_yaw = s.yaw + jnp.where(s.yaw <= PLUS_HAND_YAW_MAX, jnp.pi / 2, -jnp.pi / 2)
   top_down = transforms.quat_mul(transforms.yaw_quat(hand_yaw), jnp.asarray(TOP_DOWN))
   task_x = transforms.quat_rotate(quat, jnp.array([1.0, 0.0, 0.0]))
   level = transforms.quat_mul(transforms.quat_from_axis_angle(task_x, -STICK_TILT), top_down)

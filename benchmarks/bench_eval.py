@@ -54,6 +54,7 @@ import bench_meta  # beside this script
 
 
 RENDERING_AGENTS = ("policy", "rendered")
+AGENT_NAMES = (*RENDERING_AGENTS, "expert", "random")  # the last two: runner.reference_specs()
 
 
 def agent_spec(args, agent_name: str) -> tuple[runner.AgentSpec, str]:
@@ -169,9 +170,10 @@ def main():
                            "it; with --suite also an earlier run's folder (a warm run)")
   parser.add_argument("--json", help="write all results here")
   args = parser.parse_args()
-  unknown = set(args.agents.split(",")) - {*RENDERING_AGENTS, *runner.reference_specs()}
+  # Names only: building the agents would start JAX's backend before the memory settings below.
+  unknown = set(args.agents.split(",")) - set(AGENT_NAMES)
   if unknown:
-    parser.error(f"--agents: unknown {sorted(unknown)}; choose from policy, rendered, expert, random")
+    parser.error(f"--agents: unknown {sorted(unknown)}; choose from {', '.join(AGENT_NAMES)}")
   args.cache_entries = 0
   if args.compile_cache:
     if os.path.exists(args.compile_cache) and not args.suite:

@@ -1,14 +1,15 @@
 """Closed-loop evaluation throughput: episodes/s of whole jitted episodes, at several chunk sizes.
 
-For each chunk size N, one compiled function (mjx_instruct.eval.evaluator.TaskEvaluator) resets N
-envs, then scans over the task's macro steps: render the cameras, encode them with the instruction,
-run the policy over its history window, execute the macro step with IK, check success. The episode
+For each chunk size N, mjx_instruct.eval.evaluator.TaskEvaluator compiles the task's env programs
+(reset N envs; one macro step: IK, physics, success check, cameras rendered) and the agent's act
+(encode the cameras with the instruction, run the policy over its history window), then loops over
+the task's macro steps. Compile times: env and act separately (in a suite, the act compiles once). The episode
 axis is sharded over --devices devices (default all). Agents:
   policy   a freshly initialised agent of the training config (paper: M3AE-B/16 at 128 px in the loop;
            --tiny: the quickstart's); success is meaningless, the cost is what counts
   expert   the scripted expert without rendering (the simulator's own cost)
-  rendered the scripted expert in the policy's envs, cameras rendered at --image-size (the policy's
-           compile minus this one's is the encoder's and policy's share of it)
+  rendered the scripted expert in the policy's envs, cameras rendered at --image-size, the policy not
+           called (its run time against the policy's: the encoder's and policy's share of a run)
 Timings: median over --repeats chunks after one warm-up chunk; compile time separately.
 Issue 5's target: 500 episodes of a task in under 60 s with the B/16 encoder in the loop on one H100,
 so that 74 tasks x 500 episodes take under 30 minutes. --suite times that loop itself (what
@@ -61,39 +62,51 @@ def agent_spec(args, agent_name: str) -> tuple[runner.AgentSpec, str]:
   """(the agent as `mjx-instruct eval` takes it, its training config's name)."""
   config = config_lib.apply_overrides(config_lib.get_config("quickstart" if args.tiny else "paper"),
                                       [f"compute_dtype={args.dtype}"] + list(args.override))
-  if agent_name == "rendered":
-    return dataclasses.replace(runner.reference_specs()["expert"], image_size=args.image_size), config.name
-  if agent_name != "policy":
+  if agent_name not in RENDERING_AGENTS:
     return runner.reference_specs()[agent_name], config.name
   model = BCModel.create(config, args.image_size)
   cameras = env_lib.EnvConfig().cameras
-  return runner.AgentSpec(ev.policy_agent(model, cameras), jax.jit(model.init)(jax.random.key(0)), args.image_size,
-                          cameras, config.encoder.text_length), config.name
+  policy = runner.AgentSpec(ev.policy_agent(model, cameras), jax.jit(model.init)(jax.random.key(0)), args.image_size,
+                            cameras, config.encoder.text_length)
+  if agent_name == "rendered":  # the expert in the policy's envs: they render, the policy is not called
+    return dataclasses.replace(policy, expert_noise=ev.EXPERT_NOISE), config.name
+  return policy, config.name
 
 
 def bench(args, agent_name: str, size: int, mesh) -> dict:
   spec, config_name = agent_spec(args, agent_name)
-  tokenizer = Tokenizer(length=spec.text_length)
   eval_config = ev.EvalConfig(episodes=size * (args.repeats + 1), batch=size)
-  env = env_lib.make(args.task, image_size=spec.image_size, cameras=spec.cameras, render=agent_name in RENDERING_AGENTS)
-  agent, params = spec.agent, spec.params
-  evaluator = ev.TaskEvaluator(env, agent, params, eval_config, tokenizer, mesh)
+  image_size, cameras, text_length, render = spec.env_key
+  env = env_lib.make(args.task, image_size=image_size, cameras=cameras, render=render)
+  agents = [] if spec.expert_noise is not None else [(spec.agent, spec.params)]
+
+  def compile_evaluator():
+    return ev.TaskEvaluator(env, eval_config, Tokenizer(length=text_length), mesh, agents, ev.ActCompiler())
+
+  evaluator = compile_evaluator()
   warm_compile_s = None
   if args.compile_cache and not args.suite:  # what a later process (another checkpoint of this config) pays
     jax.clear_caches()
-    warm_compile_s = ev.TaskEvaluator(env, agent, params, eval_config, tokenizer, mesh).compile_s
-  evaluator.run_chunk(params, 0)  # warm-up
+    warm = compile_evaluator()
+    warm_compile_s = warm.compile_s + (warm.act_compile_s(spec.agent) if agents else 0.0)
+  act_compile_s = evaluator.act_compile_s(spec.agent) if agents else 0.0
+
+  def chunk_results(chunk):
+    return evaluator.run_chunk(chunk, spec.agent, spec.params, spec.expert_noise)[0]
+
+  chunk_results(0)  # warm-up
   times, success = [], []
   for chunk in range(1, args.repeats + 1):
     start = time.perf_counter()
-    results, _ = evaluator.run_chunk(params, chunk)
+    results = chunk_results(chunk)
     times.append(time.perf_counter() - start)
     success.append(results["success"])
   median = statistics.median(times)
   return {"agent": agent_name, "task": args.task, "chunk": size, "devices": mesh.devices.size,
-          "config": config_name, "image_size": args.image_size if agent_name in RENDERING_AGENTS else None,
+          "config": config_name, "image_size": image_size if render else None,
           "dtype": args.dtype, "episodes_per_s": size / median, "median_chunk_s": median, "chunk_times_s": times,
-          "compile_s": evaluator.compile_s, "compile_warm_s": warm_compile_s, "max_steps": env.max_steps,
+          "compile_s": evaluator.compile_s + act_compile_s, "env_compile_s": evaluator.compile_s,
+          "act_compile_s": act_compile_s, "compile_warm_s": warm_compile_s, "max_steps": env.max_steps,
           "seconds_for_500": 500 / (size / median), "success": float(np.concatenate(success).mean())}
 
 
@@ -112,6 +125,7 @@ def bench_suite(args, agent_name: str, mesh) -> dict:
           "compile_workers": args.compile_workers, "compile_cache": args.compile_cache,
           "cache_entries_before": args.cache_entries, "wall_s": wall,
           "compile_s": {t: s["compile_s"] for t, s in summaries.items()},
+          "act_compile_s": {t: s["act_compile_s"] for t, s in summaries.items()},
           "run_s": {t: args.episodes / s["episodes_per_s"] for t, s in summaries.items()},
           "minutes_for_74_tasks": wall / len(tasks) * 74 / 60,
           "success": {t: s["success"] for t, s in summaries.items()}}
@@ -134,7 +148,8 @@ def bench_suite_in_workers(args, agent_name: str) -> dict:
   rows = [json.load(open(part))["results"][0] for part, code in zip(parts, codes) if code == 0]
   if not rows:
     raise SystemExit(f"every worker failed: see {', '.join(part + '.log' for part in parts)}")
-  merged = {key: {t: v for row in rows for t, v in row[key].items()} for key in ("compile_s", "run_s", "success")}
+  merged = {key: {t: v for row in rows for t, v in row[key].items()}
+            for key in ("compile_s", "act_compile_s", "run_s", "success")}
   return {**rows[0], **merged, "suite": tasks, "workers": len(shards), "compile_workers": 1,
           "cache_entries_before": args.cache_entries, "wall_s": wall,
           "failed": [t for shard, code in zip(shards, codes) if code != 0 for t in shard],
@@ -191,7 +206,7 @@ def main():
       results.append(row)
       print(f"{agent:7s} {len(row['suite'])} tasks x {row['episodes']} episodes, {row.get('workers', 1)} process(es) "
             f"x {row['compile_workers']} compile thread(s): {row['wall_s']:.0f} s (compiles "
-            f"{sum(row['compile_s'].values()):.0f} s, runs "
+            f"{sum(row['compile_s'].values()) + sum(row['act_compile_s'].values()):.0f} s, runs "
             f"{sum(row['run_s'].values()):.0f} s); 74 tasks would take {row['minutes_for_74_tasks']:.1f} min")
       continue
     for size in (int(s) for s in args.sizes.split(",")):
@@ -204,7 +219,8 @@ def main():
       results.append(row)
       warm = "" if row["compile_warm_s"] is None else f" ({row['compile_warm_s']:.0f} s from the cache)"
       print(f"{agent:7s} chunk {size:5d} on {row['devices']} device(s): {row['episodes_per_s']:8.1f} episodes/s, "
-            f"500 episodes in {row['seconds_for_500']:6.1f} s, compile {row['compile_s']:.0f} s{warm}")
+            f"500 episodes in {row['seconds_for_500']:6.1f} s, compile {row['compile_s']:.0f} s (env "
+            f"{row['env_compile_s']:.0f} s, act {row['act_compile_s']:.0f} s){warm}")
   if args.json:
     bench_meta.write_results(args.json, list(mesh.devices.flat), results)
 

@@ -2,8 +2,8 @@
 runs are deterministic for a seed and balanced over variations, the learned-policy evaluator runs
 end to end from a tiny checkpoint, and the online history window matches the training windows.
 
-Compiling an env rollout costs ~1 minute on CPU: the expert and random agents share one compiled
-rollout (a noisy expert with eps 0 / 1), and the policy test compiles one more.
+Compiling a task's env programs costs ~1 minute on CPU: the expert and random agents share them (a
+noisy expert with noise 0 / 1), and the policy test compiles one more.
 """
 
 import json
@@ -42,20 +42,27 @@ def test_wilson_interval():
 def scripted():
   env = env_lib.make(TASK, render=False)
   config = ev.EvalConfig(episodes=24, batch=16, seed=3)  # two chunks, the second partly used
-  return ev.TaskEvaluator(env, ev.scripted_agent(), jnp.float32(0.0), config, Tokenizer(length=16)), env
+  return ev.TaskEvaluator(env, config, Tokenizer(length=16)), env
 
 
-def test_a_policy_whose_text_length_cuts_instructions_short_is_refused():
+def _reader(needs_images=False):
+  """Stands in for a policy (reads instructions); refused before anything compiles."""
+  return ev.Agent(init=lambda n: (), act=lambda *a: None, needs_images=needs_images)
+
+
+def test_agents_the_env_cannot_serve_are_refused():
   env = env_lib.make("push_buttons", render=False)
-  reader = ev.scripted_agent()._replace(reads_instructions=True)  # stands in for a policy; refused before compiling
+  config = ev.EvalConfig(episodes=4, batch=4)
   with pytest.raises(ValueError, match=r"push_buttons's instructions need up to 20 tokens.*encoder.text_length"):
-    ev.TaskEvaluator(env, reader, jnp.float32(0.0), ev.EvalConfig(episodes=4, batch=4), Tokenizer(length=16))
+    ev.TaskEvaluator(env, config, Tokenizer(length=16), agents=[(_reader(), None)])
+  with pytest.raises(ValueError, match="needs images.*render=True"):
+    ev.TaskEvaluator(env, config, Tokenizer(length=32), agents=[(_reader(needs_images=True), None)])
 
 
 def test_expert_succeeds_and_random_fails(scripted):
   evaluator, env = scripted
-  expert = evaluator.run(jnp.float32(ev.EXPERT_EPS))
-  random = evaluator.run(jnp.float32(ev.RANDOM_EPS))
+  expert = evaluator.run_expert(ev.EXPERT_NOISE)
+  random = evaluator.run_expert(ev.RANDOM_NOISE)
   assert expert["success"].mean() >= 0.95 and np.all(expert["length"] == 1)
   assert random["success"].mean() <= 0.1 and np.all(random["length"][~random["success"]] == env.max_steps)
   np.testing.assert_array_equal(expert["variation"], np.arange(24) % env.variation_count)
@@ -66,9 +73,13 @@ def test_expert_succeeds_and_random_fails(scripted):
 
 def test_evaluation_is_deterministic_for_a_seed(scripted):
   evaluator, _ = scripted
-  a, b = evaluator.run(jnp.float32(0.5)), evaluator.run(jnp.float32(0.5))
+  a, b = evaluator.run_expert(0.5), evaluator.run_expert(0.5)
   for key in ("success", "length", "paraphrase"):
     np.testing.assert_array_equal(a[key], b[key])
+  with pytest.raises(ValueError, match="probability"):
+    evaluator.run_expert(-1.0)
+  with pytest.raises(ValueError, match="not among the TaskEvaluator's `agents`"):
+    evaluator.run(_reader(), None)
 
 
 def test_two_hosts_evaluate_like_one(scripted, tmp_path):
@@ -82,8 +93,8 @@ def test_two_hosts_evaluate_like_one(scripted, tmp_path):
   assert all("devices: 2 x cpu" in text for text in outputs)
   results = json.load(open(out / "results.json"))
   assert len(results["meta"]["devices"]) == 2
-  for name, eps in (("expert", ev.EXPERT_EPS), ("random", ev.RANDOM_EPS)):
-    one = report.task_summary(TASK, evaluator.run(jnp.float32(eps)), None)
+  for name, noise in runner.REFERENCE_NOISE.items():
+    one = report.task_summary(TASK, evaluator.run_expert(noise), None)
     two = results["results"][name][TASK]
     for key in ("success", "mean_length", "per_variation"):
       assert two[key] == json.loads(json.dumps(one[key])), (name, key)
@@ -115,9 +126,8 @@ def test_history_window_matches_training_windows():
   tokens, padding = np.full((2, 16), 1000, np.int32), np.zeros((2, 16), np.float32)
   carry, features, actions = agent.init(2), [], []
   for t in range(3):
-    state = env_lib.State(data=None, obs={"rgb": {c: images[t, :, k] for k, c in enumerate(CAMERAS)},
-                                          "proprio": proprio[t]}, reward=None, done=None, metrics={}, info={})
-    action, carry = agent.act((trainable, frozen), carry, state, tokens, padding, None)
+    obs = {"rgb": {c: images[t, :, k] for k, c in enumerate(CAMERAS)}, "proprio": proprio[t]}
+    action, carry = agent.act((trainable, frozen), carry, obs, tokens, padding, None)
     features.append(model.features(BCModel.encoder_params(trainable, frozen), images[t][:, None], tokens, padding)[:, 0])
     actions.append(action)
   source = loader_source(np.stack(features, 1), np.stack(proprio, 1), np.stack(actions, 1), tokens, padding)
@@ -146,7 +156,7 @@ def test_policy_evaluator_end_to_end(tmp_path):
   trained = runner.load_trained(run_dir, "best")
   assert trained.step in (2, 4) and trained.model.encoder.trainable
   eval_config = ev.EvalConfig(episodes=4, batch=4, gif_episodes=1)
-  specs = runner.policy_and_reference_specs(trained, ("policy", "expert"))  # one compiled rollout for both
+  specs = runner.policy_and_reference_specs(trained, ("policy", "expert"))  # one compiled env for both
   result = runner.evaluate_agents(specs, [TASK], eval_config, trained.manifest, out_dir=out_dir, log=lambda *a: None)
   summary = result["policy"][TASK]
   assert summary["episodes"] == 4 and 0.0 <= summary["success"] <= 1.0 and summary["mean_length"] >= 1
@@ -163,8 +173,13 @@ def test_policy_evaluator_end_to_end(tmp_path):
 
 def test_tasks_compiled_ahead_in_threads_report_like_one_at_a_time():
   """compile_workers > 1 compiles later tasks in threads while earlier ones run; the report is the same,
-  in task order. (The second pass compiles from the persistent cache that conftest turns on.)"""
-  specs = runner.reference_specs()
+  in task order. (The second pass compiles from the persistent cache that conftest turns on.) An agent's
+  act compiles once for both tasks: here one that holds the gripper where it is, in the experts' envs."""
+  hold = ev.Agent(init=lambda n: (),
+                  act=lambda params, carry, obs, *_: (jnp.concatenate(
+                      [obs["gripper_pose"], jnp.ones_like(obs["gripper_pose"][:, :1])], axis=1), carry),
+                  needs_images=False, reads_instructions=False)
+  specs = dict(runner.reference_specs(), hold=runner.AgentSpec(hold, None, 32, CAMERAS, 16))
   tasks = ["push_button", TASK]
   # The scripted fixture's batch and seed: reach_target's compiled rollout then comes from the persistent cache.
   config = ev.EvalConfig(episodes=16, batch=16, seed=3)
@@ -175,7 +190,9 @@ def test_tasks_compiled_ahead_in_threads_report_like_one_at_a_time():
     for task in tasks:
       for key in ("success", "mean_length", "per_variation"):
         assert threaded[name][task][key] == one[name][task][key]
-  assert one["expert"][TASK]["success"] >= 0.75
+  assert one["expert"][TASK]["success"] >= 0.75 and one["hold"][TASK]["success"] == 0
+  for report_ in (one, threaded):  # whichever task's evaluator asked first compiled the act
+    assert sorted(s["act_compile_s"] > 0 for s in report_["hold"].values()) == [False, True]
   done = []
 
   def stop_after_first(task, summaries):  # what experiments do: save each task, stop when out of time

@@ -33,7 +33,8 @@ def task_summary(task: str, results: dict, manifest: dict | None = None) -> dict
       mean_length_success=float(np.mean(results["length"][success])) if success.any() else None,
       invalid_actions=int(np.sum(results["invalid"])),
       per_variation={str(k): v for k, v in stats.grouped(success, results["variation"]).items()},
-      episodes_per_s=len(success) / max(results["run_s"], 1e-9), compile_s=results["compile_s"])
+      episodes_per_s=len(success) / max(results["run_s"], 1e-9), compile_s=results["compile_s"],
+      act_compile_s=results["act_compile_s"])
   seen = seen_mask(manifest, task, results["variation"], results["paraphrase"])
   if seen is not None:
     summary["seen"] = stats.summarize(success[seen])

@@ -15,7 +15,6 @@ from collections.abc import Callable
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 from jax.sharding import Mesh
 
 from mjx_instruct.data.tokenizer import Tokenizer
@@ -60,11 +59,25 @@ def load_trained(run_dir: str, step: str | int = "latest", mesh: Mesh | None = N
 
 @dataclasses.dataclass(frozen=True)
 class AgentSpec:
-  agent: ev.Agent
+  """An agent and the envs it runs in. With expert_noise set, the task's scripted expert (each action
+  replaced with that probability by a random one) runs in the agent's envs instead of the agent; with
+  agent None too, in envs without rendering."""
+  agent: ev.Agent | None
   params: Any
   image_size: int
   cameras: tuple[str, ...]
   text_length: int
+  expert_noise: float | None = None
+
+  def __post_init__(self):
+    if self.agent is None and self.expert_noise is None:
+      raise ValueError("an AgentSpec without an agent runs the scripted expert: give it an expert_noise")
+
+  @property
+  def env_key(self) -> tuple:
+    """Specs with equal keys share each task's compiled env programs."""
+    render = self.agent is not None and self.agent.needs_images
+    return self.image_size, self.cameras, self.text_length, render
 
 
 def policy_spec(trained: Trained) -> AgentSpec:
@@ -73,21 +86,21 @@ def policy_spec(trained: Trained) -> AgentSpec:
                    cameras, trained.config.encoder.text_length)
 
 
+REFERENCE_NOISE = {"expert": ev.EXPERT_NOISE, "random": ev.RANDOM_NOISE}
+
+
 def reference_specs() -> dict[str, AgentSpec]:
-  """The expert (sanity) and random (floor) agents, without rendering; they share one compiled rollout per task."""
-  agent = ev.scripted_agent()
+  """The expert (sanity) and random (floor) agents, without rendering; they share one compiled env per task."""
   cameras = env_lib.EnvConfig().cameras
-  return {"expert": AgentSpec(agent, jnp.float32(ev.EXPERT_EPS), 32, cameras, 16),
-          "random": AgentSpec(agent, jnp.float32(ev.RANDOM_EPS), 32, cameras, 16)}
+  return {name: AgentSpec(None, None, 32, cameras, 16, noise) for name, noise in REFERENCE_NOISE.items()}
 
 
 def policy_and_reference_specs(trained: Trained, names: tuple[str, ...] = ("policy", "expert", "random")
                                ) -> dict[str, AgentSpec]:
-  """The policy, expert and random agents in the policy's envs, sharing one compiled rollout per task."""
+  """The policy, expert and random agents in the policy's envs, sharing one compiled env per task (the
+  expert and random agents do not call the policy)."""
   policy = policy_spec(trained)
-  agent = ev.with_scripted(policy.agent)
-  modes = {"policy": ev.POLICY_MODE, "expert": ev.EXPERT_EPS, "random": ev.RANDOM_EPS}
-  return {name: dataclasses.replace(policy, agent=agent, params=(policy.params, jnp.float32(modes[name])))
+  return {name: policy if name == "policy" else dataclasses.replace(policy, expert_noise=REFERENCE_NOISE[name])
           for name in names}
 
 
@@ -98,9 +111,10 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
                     log=print) -> dict[str, dict[str, dict]]:
   """{agent name: {task: summary}}; writes results.json/.md (and GIFs) into out_dir when given.
 
-  Specs that share an Agent object (reference_specs) share each task's compiled rollout. Compiling
-  (about a minute per task) costs far more than running, so `compile_workers` threads compile the
-  next tasks' rollouts while the current one runs; tasks still run, and report, in order.
+  Specs with the same env_key share each task's compiled env programs, and an agent's act compiles
+  once for all tasks. Compiling (about a minute per task) costs far more than running, so
+  `compile_workers` threads compile the next tasks' env programs while the current one runs; tasks
+  still run, and report, in order.
   task_done(task, {agent name: summary}) is called as each task finishes (to save progress); what it
   raises ends the evaluation once the compiles in flight finish. On a multi-host mesh every process
   runs this and gets the whole report; process 0 alone writes out_dir."""
@@ -114,14 +128,19 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
   style = (manifest or {}).get("dataset_config", {}).get("instructions", "default")
   env_options = {"instructions": style, **(env_options or {})}
 
-  def compile_task(task: str) -> dict[int, ev.TaskEvaluator]:
-    evaluators = {}
+  act_compiler = ev.ActCompiler()
+
+  def compile_task(task: str) -> dict[tuple, ev.TaskEvaluator]:
+    groups = collections.defaultdict(list)
     for spec in specs.values():
-      if id(spec.agent) not in evaluators:
-        render = spec.agent.needs_images or config.gif_episodes > 0
-        env = env_lib.make(task, image_size=spec.image_size, cameras=spec.cameras, render=render, **env_options)
-        evaluators[id(spec.agent)] = ev.TaskEvaluator(env, spec.agent, spec.params, config,
-                                                      Tokenizer(length=spec.text_length), mesh)
+      groups[spec.env_key].append(spec)
+    evaluators = {}
+    for key, group in groups.items():
+      image_size, cameras, text_length, render = key
+      env = env_lib.make(task, image_size=image_size, cameras=cameras, render=render or config.gif_episodes > 0,
+                         **env_options)
+      agents = list({id(s.agent): (s.agent, s.params) for s in group if s.expert_noise is None}.values())
+      evaluators[key] = ev.TaskEvaluator(env, config, Tokenizer(length=text_length), mesh, agents, act_compiler)
     return evaluators
 
   report: dict[str, dict[str, dict]] = {name: {} for name in specs}
@@ -153,17 +172,24 @@ def default_compile_workers(tasks: int) -> int:
   return max(1, min(8, tasks, (os.cpu_count() or 2) // 2))
 
 
-def _run_task(task: str, specs: dict[str, AgentSpec], evaluators: dict[int, ev.TaskEvaluator], manifest: dict | None,
+def run_spec(evaluator: ev.TaskEvaluator, spec: AgentSpec) -> dict:
+  if spec.expert_noise is not None:
+    return evaluator.run_expert(spec.expert_noise)
+  return evaluator.run(spec.agent, spec.params)
+
+
+def _run_task(task: str, specs: dict[str, AgentSpec], evaluators: dict[tuple, ev.TaskEvaluator], manifest: dict | None,
               out_dir: str | None, log) -> dict[str, dict]:
   """{agent name: summary} of one task, GIFs written into out_dir."""
   summaries = {}
   for name, spec in specs.items():
-    evaluator = evaluators[id(spec.agent)]
-    results = evaluator.run(spec.params)
+    evaluator = evaluators[spec.env_key]
+    results = run_spec(evaluator, spec)
     summary = summaries[name] = report_lib.task_summary(task, results, manifest)
+    act = f" + act {results['act_compile_s']:.0f} s" if results["act_compile_s"] else ""
     log(f"  {task:16s} {name:8s} success {100 * summary['success']:5.1f}% "
         f"[{100 * summary['ci_low']:.1f}, {100 * summary['ci_high']:.1f}]  {summary['episodes']} episodes, "
-        f"{summary['episodes_per_s']:.1f} episodes/s (compile {evaluator.compile_s:.0f} s)")
+        f"{summary['episodes_per_s']:.1f} episodes/s (compile: env {results['compile_s']:.0f} s{act})")
     if out_dir and results["frames"] is not None:
       env = evaluator.env
       texts = [env.instruction(int(v), int(p)) for v, p in zip(results["variation"], results["paraphrase"])]
@@ -174,19 +200,21 @@ def _run_task(task: str, specs: dict[str, AgentSpec], evaluators: dict[int, ev.T
 def success_validator(tasks: list[str], episodes: int, image_size: int, cameras: tuple[str, ...], text_length: int,
                       seed: int = 0, mesh: Mesh | None = None, log=print):
   """A trainer validator: closed-loop success of the current params, {"success": mean over tasks, plus
-  "success/<task>"}. Each task's rollout compiles once, at the first checkpoint."""
+  "success/<task>"}. Each task's env programs, and the policy's act, compile once, at the first checkpoint."""
   config = ev.EvalConfig(episodes=episodes, batch=episodes, seed=seed)
   evaluators: dict[str, ev.TaskEvaluator] = {}
+  act_compiler, agents = ev.ActCompiler(), {}
 
   def validate(step, model: BCModel, state) -> dict[str, float]:
     agent_params = (state.params, state.frozen)
+    agent = agents.setdefault(id(model), ev.policy_agent(model, cameras))
     out = {}
     for task in tasks:
       if task not in evaluators:
         env = env_lib.make(task, image_size=image_size, cameras=cameras)
-        evaluators[task] = ev.TaskEvaluator(env, ev.policy_agent(model, cameras), agent_params, config,
-                                            Tokenizer(length=text_length), mesh)
-      out[f"success/{task}"] = float(evaluators[task].run(agent_params)["success"].mean())
+        evaluators[task] = ev.TaskEvaluator(env, config, Tokenizer(length=text_length), mesh,
+                                            [(agent, agent_params)], act_compiler)
+      out[f"success/{task}"] = float(evaluators[task].run(agent, agent_params)["success"].mean())
     out["success"] = sum(out.values()) / len(tasks)
     log(f"step {step}: closed-loop success " + ", ".join(f"{k} {v:.1%}" for k, v in out.items()))
     return out

@@ -1,7 +1,7 @@
 """Where a task's XLA compile time goes: the pieces of one macro step, each jitted on its own.
 
-Closed-loop evaluation compiles one rollout per task, and that compile (about a minute per task on
-an H100) is what keeps 74 tasks x 500 episodes over 30 minutes. This times tracing + lowering and
+Closed-loop evaluation compiles each task's env programs (reset, one macro step), and that compile
+(most of a minute per task on an H100) is what keeps 74 tasks x 500 episodes over 30 minutes. This times tracing + lowering and
 XLA compile separately for, on one env (no vmap):
 
   mjx.step         one physics substep of the task's scene (the controller scans it)

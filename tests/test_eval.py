@@ -181,7 +181,7 @@ def test_tasks_compiled_ahead_in_threads_report_like_one_at_a_time():
                   needs_images=False, reads_instructions=False)
   specs = dict(runner.reference_specs(), hold=runner.AgentSpec(hold, None, 32, CAMERAS, 16))
   tasks = ["push_button", TASK]
-  # The scripted fixture's batch and seed: reach_target's compiled rollout then comes from the persistent cache.
+  # The scripted fixture's batch and seed: reach_target's env programs then come from the persistent cache.
   config = ev.EvalConfig(episodes=16, batch=16, seed=3)
   one = runner.evaluate_agents(specs, tasks, config, log=lambda *a: None)
   threaded = runner.evaluate_agents(specs, tasks, config, compile_workers=2, log=lambda *a: None)

@@ -1,7 +1,7 @@
 """Every experiment script runs end to end at the "smoke" scale (demos -> encoder pretraining -> training ->
 evaluation -> results.json, table and figure), and the cells it skips at that scale still build. The runs
 share one output root, so demos and pretrained encoders are made once, and the persistent compilation
-cache (conftest.py) shares compiled rollouts between experiments with the same policy."""
+cache (conftest.py) shares compiled programs between experiments (a task's env programs between all of them)."""
 
 import dataclasses
 import importlib

@@ -7,7 +7,8 @@
 . benchmarks/gpu/common.sh
 PARALLEL="--xla_gpu_enable_llvm_module_compilation_parallelism=true --xla_gpu_force_compilation_parallelism=16"
 SETS=${SETS:-"|$PARALLEL"}
-# AGENTS=policy,rendered also times the expert in the same rendered envs: the env's share of the compile.
+# Each policy row gives the task's env-program compile and the policy's act compile apart; AGENTS=policy,rendered
+# also runs the expert in the same rendered envs without the policy: the policy's share of the run.
 ev="python3 benchmarks/bench_eval.py --task open_drawer --agents ${AGENTS:-policy} --sizes 250 --repeats 2 --dtype bfloat16"
 sets=(); [ "$SETS" != none ] && IFS='|' read -ra sets <<< "$SETS"  # SETS=none: the suite and tasks only
 for flags in "${sets[@]}"; do

@@ -284,12 +284,15 @@ class TaskEvaluator:
     self.record = min(config.gif_episodes, self.batch)
     reset, step = _env_programs(env, self.batch, self.mesh, self.record)
     key, variations = self._key(0), self._variations(0)
-    start = time.perf_counter()
-    self._reset = reset.lower(key, variations, *self._tables).compile()
-    state, tokens, padding, _ = jax.eval_shape(reset, key, variations, *self._tables)
     self._no_actions = self._host_array(np.zeros((self.batch, ACTION_SIZE), np.float32),
                                         parallel.batch_sharding(self.mesh))
-    self._step = step.lower(state, self._no_actions, jnp.float32(0), key, np.int32(0)).compile()
+    start = time.perf_counter()
+    state, tokens, padding, _ = jax.eval_shape(reset, key, variations, *self._tables)
+    lowered = (reset.lower(key, variations, *self._tables),
+               step.lower(state, self._no_actions, jnp.float32(0), key, np.int32(0)))
+    # XLA compiles a program mostly on one thread, so the two compile side by side.
+    with concurrent.futures.ThreadPoolExecutor(2, thread_name_prefix="env-compile") as pool:
+      self._reset, self._step = pool.map(lambda program: program.compile(), lowered)
     self.compile_s = time.perf_counter() - start
     act_compiler = act_compiler or ActCompiler()
     self._agents, self._act_compile_s = {}, {}

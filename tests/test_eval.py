@@ -82,6 +82,25 @@ def test_evaluation_is_deterministic_for_a_seed(scripted):
     evaluator.run(_reader(), None)
 
 
+def test_the_experts_actions_through_the_agent_interface_score_like_the_expert(scripted):
+  """An agent that replays the expert's plan (its params) runs through act and step as a policy does,
+  and gets the expert's episodes exactly."""
+  _, env = scripted
+  config = ev.EvalConfig(episodes=16, batch=16, seed=3)  # the fixture's env programs, from the persistent cache
+  replay = ev.Agent(init=lambda n: jnp.zeros(n, jnp.int32),
+                    act=lambda plan, t, *_: (plan[jnp.arange(plan.shape[0]), jnp.minimum(t, plan.shape[1] - 1)], t + 1),
+                    needs_images=False, reads_instructions=False)
+  plan = np.zeros((16, env.max_steps, 8), np.float32)  # stands in for the shapes while compiling
+  evaluator = ev.TaskEvaluator(env, config, Tokenizer(length=16), agents=[(replay, plan)])
+  plan = evaluator.initial_states(0).info["expert_actions"]
+  expert, replayed = evaluator.run_expert(ev.EXPERT_NOISE), evaluator.run(replay, plan)
+  assert expert["success"].mean() >= 0.95
+  for key in ("success", "length", "variation", "paraphrase", "invalid"):
+    np.testing.assert_array_equal(replayed[key], expert[key])
+  wrong = evaluator.run(replay, jnp.roll(plan, 1, axis=0))  # each episode given its neighbour's plan
+  assert wrong["success"].mean() < 0.5
+
+
 def test_two_hosts_evaluate_like_one(scripted, tmp_path):
   """`mjx-instruct eval` as two jax.distributed processes (one CPU device each): the episodes split over
   the hosts score as on one device, and process 0 alone writes the results."""

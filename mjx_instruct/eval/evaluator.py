@@ -323,6 +323,10 @@ class TaskEvaluator:
       raise ValueError("this agent was not among the TaskEvaluator's `agents`, so its act was not compiled; pass it there")
     return self._agents[id(agent)]
 
+  def initial_states(self, chunk: int) -> env_lib.State:
+    """The batch of states that chunk `chunk`'s episodes start from (sharded over the mesh)."""
+    return self._reset(self._key(chunk), self._variations(chunk), *self._tables)[0]
+
   def run_chunk(self, chunk: int, agent: Agent | None = None, params=None,
                 expert_noise: float | None = None) -> tuple[dict, np.ndarray | None]:
     """One chunk of `batch` episodes (episode ids chunk*batch ...) of the agent, or of the scripted

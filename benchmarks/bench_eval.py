@@ -42,7 +42,6 @@ import jax
 import numpy as np
 
 from mjx_instruct import processes
-from mjx_instruct.data.tokenizer import Tokenizer
 from mjx_instruct.eval import evaluator as ev
 from mjx_instruct.eval import runner
 from mjx_instruct.tasks import env as env_lib
@@ -76,20 +75,19 @@ def agent_spec(args, agent_name: str) -> tuple[runner.AgentSpec, str]:
 def bench(args, agent_name: str, size: int, mesh) -> dict:
   spec, config_name = agent_spec(args, agent_name)
   eval_config = ev.EvalConfig(episodes=size * (args.repeats + 1), batch=size)
-  image_size, cameras, text_length, render = spec.env_key
-  env = env_lib.make(args.task, image_size=image_size, cameras=cameras, render=render)
-  agents = [] if spec.expert_noise is not None else [(spec.agent, spec.params)]
 
-  def compile_evaluator():
-    return ev.TaskEvaluator(env, eval_config, Tokenizer(length=text_length), mesh, agents, ev.ActCompiler())
+  def compile_evaluator() -> tuple[ev.TaskEvaluator, float]:
+    """(the evaluator, its act's compile seconds)."""
+    evaluator = runner.task_evaluator(args.task, [spec], eval_config, mesh)
+    return evaluator, 0.0 if spec.expert_noise is not None else evaluator.act_compile_s(spec.agent)
 
-  evaluator = compile_evaluator()
+  evaluator, act_compile_s = compile_evaluator()
   warm_compile_s = None
   if args.compile_cache and not args.suite:  # what a later process (another checkpoint of this config) pays
     jax.clear_caches()
-    warm = compile_evaluator()
-    warm_compile_s = warm.compile_s + (warm.act_compile_s(spec.agent) if agents else 0.0)
-  act_compile_s = evaluator.act_compile_s(spec.agent) if agents else 0.0
+    warm, warm_act_s = compile_evaluator()
+    warm_compile_s = warm.compile_s + warm_act_s
+  env = evaluator.env
 
   def chunk_results(chunk):
     return evaluator.run_chunk(chunk, spec.agent, spec.params, spec.expert_noise)[0]
@@ -103,7 +101,7 @@ def bench(args, agent_name: str, size: int, mesh) -> dict:
     success.append(results["success"])
   median = statistics.median(times)
   return {"agent": agent_name, "task": args.task, "chunk": size, "devices": mesh.devices.size,
-          "config": config_name, "image_size": image_size if render else None,
+          "config": config_name, "image_size": env.config.image_size if env.config.render else None,
           "dtype": args.dtype, "episodes_per_s": size / median, "median_chunk_s": median, "chunk_times_s": times,
           "compile_s": evaluator.compile_s + act_compile_s, "env_compile_s": evaluator.compile_s,
           "act_compile_s": act_compile_s, "compile_warm_s": warm_compile_s, "max_steps": env.max_steps,

@@ -6,6 +6,7 @@ Compiling a task's env programs costs ~1 minute on CPU: the expert and random ag
 noisy expert with noise 0 / 1), and the policy test compiles one more.
 """
 
+import dataclasses
 import json
 import os
 import sys
@@ -57,6 +58,9 @@ def test_agents_the_env_cannot_serve_are_refused():
     ev.TaskEvaluator(env, config, Tokenizer(length=16), agents=[(_reader(), None)])
   with pytest.raises(ValueError, match="needs images.*render=True"):
     ev.TaskEvaluator(env, config, Tokenizer(length=32), agents=[(_reader(needs_images=True), None)])
+  expert = runner.reference_specs()["expert"]
+  with pytest.raises(ValueError, match="share their env_key"):
+    runner.task_evaluator("push_buttons", [expert, dataclasses.replace(expert, image_size=64)], config)
 
 
 def test_expert_succeeds_and_random_fails(scripted):

@@ -325,7 +325,11 @@ class TaskEvaluator:
 
   def initial_states(self, chunk: int) -> env_lib.State:
     """The batch of states that chunk `chunk`'s episodes start from (sharded over the mesh)."""
-    return self._reset(self._key(chunk), self._variations(chunk), *self._tables)[0]
+    return self._start(chunk)[0]
+
+  def _start(self, chunk: int):
+    """The chunk's reset: (states, tokens, padding, frames)."""
+    return self._reset(self._key(chunk), self._variations(chunk), *self._tables)
 
   def run_chunk(self, chunk: int, agent: Agent | None = None, params=None,
                 expert_noise: float | None = None) -> tuple[dict, np.ndarray | None]:
@@ -334,7 +338,7 @@ class TaskEvaluator:
     programs = None if expert_noise is not None else self._programs(agent)
     key = self._key(chunk)
     noise = jnp.float32(-1.0 if expert_noise is None else expert_noise)
-    state, tokens, padding, frame = self._reset(key, self._variations(chunk), *self._tables)
+    state, tokens, padding, frame = self._start(chunk)
     frames, carry = [frame], programs.init() if programs else None
     for t in range(self.env.max_steps):  # dispatched asynchronously; the host waits only for the results
       t = np.int32(t)

@@ -134,14 +134,8 @@ def evaluate_agents(specs: dict[str, AgentSpec], tasks: list[str], config: ev.Ev
     groups = collections.defaultdict(list)
     for spec in specs.values():
       groups[spec.env_key].append(spec)
-    evaluators = {}
-    for key, group in groups.items():
-      image_size, cameras, text_length, render = key
-      env = env_lib.make(task, image_size=image_size, cameras=cameras, render=render or config.gif_episodes > 0,
-                         **env_options)
-      agents = list({id(s.agent): (s.agent, s.params) for s in group if s.expert_noise is None}.values())
-      evaluators[key] = ev.TaskEvaluator(env, config, Tokenizer(length=text_length), mesh, agents, act_compiler)
-    return evaluators
+    return {key: task_evaluator(task, group, config, mesh, act_compiler, env_options)
+            for key, group in groups.items()}
 
   report: dict[str, dict[str, dict]] = {name: {} for name in specs}
   with concurrent.futures.ThreadPoolExecutor(compile_workers, thread_name_prefix="compile") as pool:
@@ -172,7 +166,20 @@ def default_compile_workers(tasks: int) -> int:
   return max(1, min(8, tasks, (os.cpu_count() or 2) // 2))
 
 
-def run_spec(evaluator: ev.TaskEvaluator, spec: AgentSpec) -> dict:
+def task_evaluator(task: str, specs: list[AgentSpec], config: ev.EvalConfig, mesh: Mesh | None = None,
+                   act_compiler: ev.ActCompiler | None = None, env_options: dict | None = None) -> ev.TaskEvaluator:
+  """The evaluator of `task` that runs every one of `specs`, which share one env_key."""
+  keys = {spec.env_key for spec in specs}
+  if len(keys) != 1:
+    raise ValueError(f"specs of one evaluator share their env_key; got {sorted(map(str, keys))}")
+  image_size, cameras, text_length, render = keys.pop()
+  env = env_lib.make(task, image_size=image_size, cameras=cameras, render=render or config.gif_episodes > 0,
+                     **(env_options or {}))
+  agents = list({id(s.agent): (s.agent, s.params) for s in specs if s.expert_noise is None}.values())
+  return ev.TaskEvaluator(env, config, Tokenizer(length=text_length), mesh, agents, act_compiler)
+
+
+def _run_spec(evaluator: ev.TaskEvaluator, spec: AgentSpec) -> dict:
   if spec.expert_noise is not None:
     return evaluator.run_expert(spec.expert_noise)
   return evaluator.run(spec.agent, spec.params)
@@ -184,7 +191,7 @@ def _run_task(task: str, specs: dict[str, AgentSpec], evaluators: dict[tuple, ev
   summaries = {}
   for name, spec in specs.items():
     evaluator = evaluators[spec.env_key]
-    results = run_spec(evaluator, spec)
+    results = _run_spec(evaluator, spec)
     summary = summaries[name] = report_lib.task_summary(task, results, manifest)
     act = f" + act {results['act_compile_s']:.0f} s" if results["act_compile_s"] else ""
     log(f"  {task:16s} {name:8s} success {100 * summary['success']:5.1f}% "
@@ -207,7 +214,9 @@ def success_validator(tasks: list[str], episodes: int, image_size: int, cameras:
 
   def validate(step, model: BCModel, state) -> dict[str, float]:
     agent_params = (state.params, state.frozen)
-    agent = agents.setdefault(id(model), ev.policy_agent(model, cameras))
+    if id(model) not in agents:
+      agents[id(model)] = ev.policy_agent(model, cameras)
+    agent = agents[id(model)]
     out = {}
     for task in tasks:
       if task not in evaluators:
